@@ -11,7 +11,9 @@ import argparse
 import sys
 
 from ..synth.capture import TRAJECTORIES
-from ..synth.families import FAMILIES
+from ..synth.augment import PRESETS
+from ..synth.dataset import VIEW_MODES
+from ..synth.families import FAMILIES, TRAIN_FAMILIES, VAL_FAMILIES
 from ..synth.labels import LabelRules
 from ..synth.options import SUN_CHOICES, dataset_spec_from_options, scene_spec_from_options
 
@@ -86,6 +88,19 @@ def add_dataset_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--views-per-design", type=int, default=10, help="random views per design (default 10)")
     p.add_argument("--seed", type=int, default=0, help="dataset seed (design i has seed seed*1e6 + i)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="fraction of DESIGNS in val (default 0.2)")
+    p.add_argument("--families", default=None, metavar="A,B,...",
+                   help="several training families, designs dealt in turn (overrides --family; "
+                        f"training families: {', '.join(TRAIN_FAMILIES)})")
+    p.add_argument("--val-families", default=None, metavar="A,...",
+                   help=f"families held out whole into the valfam split (e.g. {', '.join(VAL_FAMILIES)})")
+    p.add_argument("--val-family-designs", type=int, default=0, help="designs of each held-out family")
+    p.add_argument("--views", choices=VIEW_MODES, default="classic",
+                   help="classic: sun behind the camera, range 0.7-1.3x; varied: any sun, eclipse, Earth behind, "
+                        "range 0.45-3.5x (log-uniform)")
+    p.add_argument("--augment", choices=sorted(PRESETS), default="none",
+                   help="image degradations after rendering (exposure, blur, noise, JPEG, cutout...; default none)")
+    p.add_argument("--range-factor", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="camera range as a multiple of the auto range (default by --views)")
     _render_arguments(p)
 
 
@@ -123,7 +138,9 @@ def _run_dataset(args) -> int:
 
     spec = dataset_spec_from_options(args.family, args.designs, args.views_per_design, args.seed, args.val_fraction,
                                      args.width, args.height, args.samples, args.denoise, args.threads, args.noise,
-                                     args.min_visible, args.min_size, args.fov)
+                                     args.min_visible, args.min_size, args.fov, families=args.families,
+                                     val_families=args.val_families, val_family_designs=args.val_family_designs,
+                                     views=args.views, augment=args.augment, range_factor=args.range_factor)
     res = build_dataset(spec, args.out, make_renderer, progress=_log_progress("synth dataset"))
     print(f"dataset: {res.out} -- {res.images} images ({res.rendered} rendered, {res.reused} kept), "
           f"boxes {res.boxes_per_class}, {res.seconds:.1f} s")

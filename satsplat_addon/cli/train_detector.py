@@ -1,26 +1,41 @@
-"""``satsplat train-detector``: train a YOLO detector offline with ultralytics (``train`` extra), export ONNX."""
+"""``satsplat train-detector``: train a YOLO detector offline with ultralytics (``train`` extra), export ONNX.
+
+Every option's default is ``detect.train.TrainSettings``'s.
+"""
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 
 def register(sub) -> None:
+    from ..detect.train import TrainSettings
+
+    d = {f.name: f.default for f in fields(TrainSettings)}
     p = sub.add_parser(
         "train-detector", help="train a YOLO detector from an architecture yaml (needs `make train-env`)",
         description="Offline ultralytics training from a model yaml (no pretrained weights), then ONNX export with "
                     "the class names, our evaluation of the ONNX on the val split, and a model card "
-                    "(OUT/detector.onnx, OUT/model_card.json, OUT/MODEL_CARD.md).")
+                    "(OUT/detector.onnx, OUT/model_card.json, OUT/MODEL_CARD.md). The dataset is checked first: "
+                    "images and labels in step, no test-only family or CAD target among the training images.")
     p.add_argument("--data", required=True, help="ultralytics data yaml (path, train, val, names)")
-    p.add_argument("--model", default="yolov8n.yaml", help="architecture yaml, e.g. yolov8n.yaml, yolo11n.yaml, "
-                                                          "yolov5nu.yaml or a path (default yolov8n.yaml)")
+    p.add_argument("--model", default=d["model"], help="architecture yaml, e.g. yolov8n.yaml, yolo11n.yaml, "
+                                                      f"yolo11s.yaml or a path (default {d['model']})")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--imgsz", type=int, default=320, help="training image size (default 320)")
-    p.add_argument("--epochs", type=int, default=50)
-    p.add_argument("--batch", type=int, default=16)
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
-    p.add_argument("--workers", type=int, default=0, help="dataloader workers (default 0)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--patience", type=int, default=100, help="early-stopping patience in epochs")
-    p.add_argument("--opset", type=int, default=None, help="ONNX opset (default: ultralytics' choice)")
+    p.add_argument("--imgsz", type=int, default=d["imgsz"], help=f"training image size (default {d['imgsz']})")
+    p.add_argument("--epochs", type=int, default=d["epochs"], help=f"default {d['epochs']}")
+    p.add_argument("--batch", type=int, default=d["batch"], help=f"default {d['batch']}")
+    p.add_argument("--device", default=d["device"], help=f"torch device (default {d['device']})")
+    p.add_argument("--workers", type=int, default=d["workers"], help=f"dataloader workers (default {d['workers']})")
+    p.add_argument("--seed", type=int, default=d["seed"], help=f"default {d['seed']}")
+    p.add_argument("--patience", type=int, default=d["patience"],
+                   help=f"early-stopping patience in epochs (default {d['patience']})")
+    p.add_argument("--opset", type=int, default=d["opset"], help="ONNX opset (default: ultralytics' choice)")
+    p.add_argument("--close-mosaic", type=int, default=d["close_mosaic"],
+                   help=f"epochs at the end trained without mosaic (default {d['close_mosaic']}: mosaic to the end)")
+    p.add_argument("--degrees", type=float, default=d["degrees"],
+                   help=f"random rotation, +- degrees (default {d['degrees']:g})")
+    p.add_argument("--shear", type=float, default=d["shear"], help=f"random shear, +- degrees (default {d['shear']:g})")
     p.add_argument("--fixed-shape", action="store_true", help="export a fixed batch-1 input instead of dynamic")
     p.add_argument("--resume", action="store_true",
                    help="continue OUT's interrupted run from its last epoch (give the same options again)")
@@ -35,7 +50,8 @@ def run(args) -> int:
 
     settings = TrainSettings(data=Path(args.data), model=args.model, imgsz=args.imgsz, epochs=args.epochs,
                              batch=args.batch, device=args.device, workers=args.workers, seed=args.seed,
-                             patience=args.patience, opset=args.opset, dynamic=not args.fixed_shape)
+                             patience=args.patience, opset=args.opset, dynamic=not args.fixed_shape,
+                             close_mosaic=args.close_mosaic, degrees=args.degrees, shear=args.shear)
     res = train_detector(settings, args.out, verbose=args.verbose, resume=args.resume)
     t = res.card_data["time"]
     m = res.card_data["metrics"].get("satsplat_onnx", {}).get("overall", {})

@@ -49,6 +49,11 @@ class TrainSettings:
     patience: int = 100
     opset: int | None = None
     dynamic: bool = True
+    # Mosaic to the end: ultralytics' default closes it for the last 10 epochs, which made the
+    # validation mAP of our black-background data fall from 0.67 to ~0.15 (docs/detector.md).
+    close_mosaic: int = 0
+    degrees: float = 10.0          # the paper's rotation augmentation (ultralytics default 0)
+    shear: float = 5.0             # the paper's shear augmentation, degrees (ultralytics default 0)
     extra: dict = field(default_factory=dict)  # further ultralytics train arguments (e.g. {"mosaic": 0.5})
 
 
@@ -91,6 +96,26 @@ def _check_model_spec(model: str) -> None:
     if not model.endswith((".yaml", ".yml")):
         raise SatSplatError(f"--model must be an architecture yaml such as yolov8n.yaml (got {model!r}); "
                             "pretrained .pt weights cannot be downloaded here")
+
+
+def _check_model_exists(model: str) -> None:
+    """The architecture yaml resolves (a file, or one of ultralytics' bundled names)."""
+    from ultralytics.nn.tasks import yaml_model_load
+
+    try:
+        yaml_model_load(model)
+    except (FileNotFoundError, OSError):
+        raise SatSplatError(f"--model {model!r}: no such architecture (a path to a model yaml, or a bundled name "
+                            "such as yolo11n.yaml, yolo11s.yaml, yolov8n.yaml)") from None
+
+
+def check_exported_names(names, onnx_path) -> None:
+    """The exported model's class names must be the project's classes, in order."""
+    from ..detections import CLASSES
+
+    if list(names) != list(CLASSES):
+        raise SatSplatError(f"the exported model's classes {list(names)} differ from the project's {list(CLASSES)} "
+                            "(fix the dataset's names: in data.yaml, in this order)", onnx_path)
 
 
 def val_pairs(data: dict) -> list[tuple[Path, Path]]:
@@ -209,11 +234,16 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
     from ultralytics import YOLO
     from ultralytics.data.utils import check_det_dataset
 
+    from .train_data import check_training_data
+
+    if not resume:
+        _check_model_exists(settings.model)
     try:
         data = check_det_dataset(str(data_yaml))
     except Exception as e:  # ultralytics raises plain exceptions for a bad dataset yaml
         raise SatSplatError(f"ultralytics rejects this dataset: {str(e).splitlines()[0][:300]}", data_yaml) from None
     names = [data["names"][i] for i in range(len(data["names"]))]
+    check_training_data(data, data_yaml)
 
     model = YOLO(str(last) if resume else settings.model, task="detect")
     epoch_times: list[float] = []  # training + validation of each epoch (setup excluded)
@@ -235,7 +265,8 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
     args = dict(data=str(data_yaml), imgsz=settings.imgsz, epochs=settings.epochs, batch=settings.batch,
                 device=settings.device, workers=settings.workers, seed=settings.seed, deterministic=True,
                 patience=settings.patience, amp=False, plots=False, pretrained=False, project=str(out_dir / "runs"),
-                name=_RUN_NAME, exist_ok=True, verbose=verbose)
+                name=_RUN_NAME, exist_ok=True, verbose=verbose, close_mosaic=settings.close_mosaic,
+                degrees=settings.degrees, shear=settings.shear)
     args.update(settings.extra)
     if resume:
         args = dict(resume=True, verbose=verbose)  # ultralytics restores the run's arguments from last.pt
@@ -263,6 +294,7 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
     from .detector import Detector
 
     det = Detector(onnx_path)  # the shipped file must load in our own detector
+    check_exported_names(det.names, onnx_path)
     pairs = val_pairs(data)
     ours = evaluate_onnx(onnx_path, pairs, det.names) if pairs else {}
     card = {

@@ -11,8 +11,10 @@ Shape parameters (metres) and material slots, by shape:
 * ``box``: ``sx sy sz``; ``face_materials`` 6 ints for the faces +X -X +Y -Y +Z -Z.
 * ``hex_prism``: ``radius`` (circumradius) ``height`` along Z; ``face_materials`` 8 ints:
   the 6 sides counter-clockwise from the one facing +X, then the +Z and -Z caps.
+* ``oct_prism``: ``radius`` (circumradius) ``height`` along Z; ``face_materials`` 10 ints: the
+  8 sides counter-clockwise from the one facing +X (normals at 0, 45, ... deg), then the caps.
 * ``cylinder``: ``radius height segments``; ``face_materials`` (side, +Z cap, -Z cap).
-  The three bus shapes take ``rings``: extra coaxial cylinders ``[z_centre, radius, height]``
+  The four bus shapes take ``rings``: extra coaxial cylinders ``[z_centre, radius, height]``
   merged into the same object (launch-adapter rings, stacked modules).
 * ``panel_wing``: ``n_panels`` panels of ``panel_length`` (along +Z) x ``panel_width``
   (along X) x ``thickness``, separated by ``gap``, the first starting at ``start``; cells face
@@ -22,13 +24,25 @@ Shape parameters (metres) and material slots, by shape:
 * ``rod``: ``radius length`` along +Z from the origin. Materials (rod,).
 * ``dish``: paraboloid of ``radius`` and ``depth`` opening towards +Z, vertex at
   ``z = base``; a feed on ``struts`` at the focus when ``feed``. Materials (reflector, feed).
+  ``offset`` (optional, 0..1.5): an offset-fed reflector, the aperture disc's centre moved
+  ``offset x radius`` along +X off the paraboloid's axis, its feed at the focus on one arm.
 * ``horn``: pyramidal horn, ``throat`` square at z=0 flaring to ``aperture_x x aperture_y``
-  at ``z = length``. Materials (outside, inside).
+  at ``z = length``; ``conical`` (optional): a conical horn of aperture diameter
+  ``aperture_x``. Materials (outside, inside).
+* ``helix``: an axial-mode helix antenna: ``turns`` turns of ``pitch`` and ``radius`` of a
+  wire of ``wire_radius``, above a ground disc of ``ground_radius``. Materials (wire, ground).
 * ``patch_array``: a tile ``sx x sy x thickness`` on z in [0, thickness] carrying
   ``rows x cols`` raised patches. Materials (substrate, patches).
 * ``nozzle``: a ``chamber_radius x chamber_length`` chamber on z in [0, chamber_length]
   and a bell from ``throat_radius`` to ``exit_radius`` over ``length`` above it (exit at the top).
   Materials (bell, chamber).
+* ``hall_thruster``: a Hall-effect thruster: a cylinder of ``radius`` and ``length`` whose
+  top face carries the annular discharge channel (``channel`` = its width as a fraction of
+  the radius) around a central pole. Materials (body, channel).
+* ``ion_thruster``: a gridded ion thruster: a cylinder of ``radius`` and ``length`` closed by
+  a slightly domed grid (``dome`` height) at the top. Materials (body, grid).
+* ``star_tracker``: a ``size`` cube with a conical sun baffle of ``baffle_length`` along +Z.
+  Materials (body, baffle). Unlabelled hardware: it belongs to no class.
 """
 
 from __future__ import annotations
@@ -44,6 +58,7 @@ from .materials import MaterialSpec
 SHAPE_PARAMS: dict[str, tuple[str, ...]] = {
     "box": ("sx", "sy", "sz"),
     "hex_prism": ("radius", "height"),
+    "oct_prism": ("radius", "height"),
     "cylinder": ("radius", "height"),
     "panel_wing": ("n_panels", "panel_length", "panel_width", "thickness", "gap", "start"),
     "disc_array": ("radius", "thickness", "gores", "hub_radius", "start"),
@@ -52,7 +67,12 @@ SHAPE_PARAMS: dict[str, tuple[str, ...]] = {
     "horn": ("throat", "aperture_x", "aperture_y", "length"),
     "patch_array": ("sx", "sy", "thickness", "rows", "cols"),
     "nozzle": ("exit_radius", "throat_radius", "length", "chamber_radius", "chamber_length"),
+    "helix": ("radius", "pitch", "turns", "wire_radius", "ground_radius"),
+    "hall_thruster": ("radius", "length", "channel"),
+    "ion_thruster": ("radius", "length", "dome"),
+    "star_tracker": ("size", "baffle_length"),
 }
+BUS_SHAPES = ("box", "hex_prism", "oct_prism", "cylinder")
 SHAPES = tuple(SHAPE_PARAMS)
 
 
@@ -99,7 +119,7 @@ class Part:
         if s == "box":
             h = np.array([p["sx"], p["sy"], p["sz"]]) / 2
             lo, hi = -h, h
-        elif s in ("hex_prism", "cylinder"):
+        elif s in ("hex_prism", "oct_prism", "cylinder"):
             r, h = p["radius"], p["height"] / 2
             lo, hi = np.array([-r, -r, -h]), np.array([r, r, h])
         elif s == "panel_wing":
@@ -113,18 +133,35 @@ class Part:
         elif s == "rod":
             lo, hi = np.array([-p["radius"], -p["radius"], 0.0]), np.array([p["radius"], p["radius"], p["length"]])
         elif s == "dish":
-            r = p["radius"]
-            top = p.get("base", 0.0) + max(p["depth"], r * r / (4 * max(p["depth"], 1e-6)) * 1.05)
-            lo, hi = np.array([-r, -r, 0.0]), np.array([r, r, top])
+            r, off = p["radius"], float(p.get("offset", 0.0)) * p["radius"]
+            f = r * r / (4 * max(p["depth"], 1e-6))
+            rim = ((off + r) ** 2) / (4 * f)  # the highest rim point of an offset section
+            top = p.get("base", 0.0) + max(p["depth"], rim, f * 1.05)
+            lo, hi = np.array([min(-r, off - r), -r, 0.0]), np.array([off + r, r, top])
+            if off > 0:  # the section's low rim, its mount hub and feed arm reach just below the vertex plane
+                lo[2] = p.get("base", 0.0) - 0.05
+                hi[2] += float(p.get("thickness", 0.02))
+        elif s == "horn" and p.get("conical", False):  # with its waveguide flange below the throat
+            a = max(p["aperture_x"] / 2, p["throat"] / 2 + 0.02)
+            lo, hi = np.array([-a, -a, -0.05]), np.array([a, a, p["length"]])
         elif s == "horn":
             a = max(p["aperture_x"], p["aperture_y"], p["throat"]) / 2
             lo, hi = np.array([-a, -a, 0.0]), np.array([a, a, p["length"]])
+        elif s == "helix":
+            a = max(p["radius"] + p["wire_radius"], p["ground_radius"])
+            lo, hi = np.array([-a, -a, -0.02]), np.array([a, a, p["pitch"] * p["turns"] + 0.05])
+        elif s in ("hall_thruster", "ion_thruster"):
+            r = p["radius"]
+            lo, hi = np.array([-r, -r, 0.0]), np.array([r, r, p["length"] + max(p.get("dome", 0.0), 0.05 * r)])
+        elif s == "star_tracker":
+            a = max(p["size"] / 2, 0.6 * p["size"])
+            lo, hi = np.array([-a, -a, 0.0]), np.array([a, a, p["size"] + p["baffle_length"]])
         elif s == "patch_array":
             lo, hi = np.array([-p["sx"] / 2, -p["sy"] / 2, 0.0]), np.array([p["sx"] / 2, p["sy"] / 2, 2 * p["thickness"]])
         else:  # nozzle
             r = max(p["exit_radius"], p["chamber_radius"])
             lo, hi = np.array([-r, -r, 0.0]), np.array([r, r, p["chamber_length"] + p["length"]])
-        for z_c, radius, height in p.get("rings", []) if s in ("box", "hex_prism", "cylinder") else []:
+        for z_c, radius, height in p.get("rings", []) if s in BUS_SHAPES else []:
             lo = np.minimum(lo, [-radius, -radius, z_c - height / 2])
             hi = np.maximum(hi, [radius, radius, z_c + height / 2])
         return np.stack([lo, hi])

@@ -68,7 +68,7 @@ def _lateral(name: str, azimuth_deg: float, distance: float, half_u: float, half
 
 
 def bus_faces(shape: str, params: dict) -> dict[str, Face]:
-    """The faces of a bus part centred on the origin (``box``, ``hex_prism`` or ``cylinder``)."""
+    """The faces of a bus part centred on the origin (``box``, ``hex_prism``, ``oct_prism`` or ``cylinder``)."""
     faces: dict[str, Face] = {}
     if shape == "box":
         sx, sy, sz = params["sx"], params["sy"], params["sz"]
@@ -81,6 +81,14 @@ def bus_faces(shape: str, params: dict) -> dict[str, Face]:
         for k in range(6):
             az = 30 + 60 * k
             faces[f"side{az}"] = _lateral(f"side{az}", az, apothem, r / 2, height / 2)
+        cap_u = cap_v = apothem
+        h, rnd = height / 2, True
+    elif shape == "oct_prism":
+        r, height = params["radius"], params["height"]
+        apothem = r * np.cos(np.pi / 8)
+        for k in range(8):
+            az = 45 * k
+            faces[f"side{az}"] = _lateral(f"side{az}", az, apothem, r * np.sin(np.pi / 8), height / 2)
         cap_u = cap_v = apothem
         h, rnd = height / 2, True
     elif shape == "cylinder":

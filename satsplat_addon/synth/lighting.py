@@ -33,6 +33,9 @@ class Lighting:
     earth_direction: tuple = (0.0, 0.0, -1.0)
     stars: bool = False
     star_seed: int = 0
+    earth_visible: bool = False     # the Earth disc in the background (camera rays only)
+    earth_radius_deg: float = 60.0  # its apparent radius (68 deg from 500 km, 9 deg from GEO)
+    earth_brightness: float = 0.6   # its emission strength
 
     def __post_init__(self) -> None:
         if self.sun_mode not in SUN_MODES:
@@ -41,13 +44,20 @@ class Lighting:
             raise SatSplatError(f"sun strength must be >= 0, got {self.sun_strength}")
         if self.earth_albedo < 0:
             raise SatSplatError(f"Earth-albedo strength must be >= 0, got {self.earth_albedo}")
+        if not (0.0 < self.earth_radius_deg < 90.0) or self.earth_brightness < 0:
+            raise SatSplatError(f"Earth disc: radius must be in (0, 90) deg and brightness >= 0, got "
+                                f"{self.earth_radius_deg}, {self.earth_brightness}")
         d = np.asarray(self.earth_direction, dtype=np.float64)
         if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
             raise SatSplatError(f"Earth direction must be a non-zero 3-vector, got {self.earth_direction}")
         object.__setattr__(self, "earth_direction", tuple(float(v) for v in d / np.linalg.norm(d)))
 
     def to_json(self) -> dict:
-        return asdict(self) | {"earth_direction": list(self.earth_direction)}
+        d = asdict(self) | {"earth_direction": list(self.earth_direction)}
+        if not self.earth_visible:  # records (and fingerprints) of Earth-less lighting stay as they were
+            for k in ("earth_visible", "earth_radius_deg", "earth_brightness"):
+                d.pop(k)
+        return d
 
     @classmethod
     def from_json(cls, d: dict) -> "Lighting":
@@ -98,3 +108,58 @@ def random_lighting(rng: np.random.Generator, max_angle_from_camera_deg: float =
                     sun_strength=float(rng.uniform(2.5, 8.0)), earth_albedo=albedo,
                     earth_direction=tuple(earth / np.linalg.norm(earth)), stars=bool(rng.random() < 0.33),
                     star_seed=int(rng.integers(1 << 30)))
+
+
+def _cap_direction(rng: np.random.Generator, axis: np.ndarray, lo_deg: float, hi_deg: float) -> np.ndarray:
+    """A direction uniform on the spherical zone between ``lo_deg`` and ``hi_deg`` from ``axis``."""
+    z = rng.uniform(np.cos(np.radians(hi_deg)), np.cos(np.radians(lo_deg)))
+    phi = rng.uniform(0, 2 * np.pi)
+    a = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(a, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    s = np.sqrt(max(0.0, 1 - z * z))
+    return z * a + s * (np.cos(phi) * u + np.sin(phi) * v)
+
+
+#: Lighting regimes of ``varied_lighting`` and their probabilities.
+REGIMES = {"front": 0.45, "side": 0.27, "back": 0.16, "eclipse": 0.07, "earthshine": 0.05}
+
+
+def varied_lighting(rng: np.random.Generator, camera: Camera) -> Lighting:
+    """Lighting for the part-library datasets: a hard sun from any direction, by regime --
+    ``front`` (within 80 deg of the camera's back axis), ``side`` (80-120 deg: terminator edges
+    across the parts), ``back`` (120-170 deg: rims and silhouettes), ``eclipse`` (no sun, a
+    strong Earth fill only), ``earthshine`` (a weak sun) -- strength 2-10, an Earth fill of
+    0.05-0.8 from a random direction below the horizon of the target, stars a third of the
+    time, and the Earth disc behind the target in 20 % of views (its direction within the
+    camera's view cone, so it fills part of the background)."""
+    keys = list(REGIMES)
+    regime = keys[int(rng.choice(len(keys), p=np.array([REGIMES[k] for k in keys])))]
+    back = -camera.forward
+    lo_hi = {"front": (0, 80), "side": (80, 120), "back": (120, 170)}.get(regime, (0, 180))
+    sun = _cap_direction(rng, back, *lo_hi)
+    strength = float(rng.uniform(2.0, 10.0))
+    albedo = float(rng.uniform(0.05, 0.8))
+    if regime == "eclipse":
+        strength, albedo = 0.0, float(rng.uniform(0.6, 1.6))
+    elif regime == "earthshine":
+        strength, albedo = float(rng.uniform(0.3, 1.2)), float(rng.uniform(0.4, 1.2))
+    earth_visible = bool(rng.random() < 0.2)
+    if earth_visible:
+        radius = float(rng.uniform(10.0, 70.0))
+        earth = _cap_direction(rng, camera.forward, 0.0, radius + 15.0)
+    else:
+        radius = 60.0
+        earth = rng.normal(size=3)
+        earth[2] = -abs(earth[2]) - 0.3
+    # the sun in the camera's frame (the convention of sun_mode="camera")
+    local = np.array([sun @ back, sun @ camera.right, sun @ camera.up])
+    az = float(np.degrees(np.arctan2(local[1], local[0])))
+    el = float(np.degrees(np.arcsin(np.clip(local[2], -1, 1))))
+    return Lighting(sun_mode="camera", sun_azimuth_deg=az, sun_elevation_deg=el, sun_strength=strength,
+                    earth_albedo=albedo, earth_direction=tuple(earth / np.linalg.norm(earth)),
+                    stars=bool(rng.random() < 0.33), star_seed=int(rng.integers(1 << 30)),
+                    earth_visible=earth_visible, earth_radius_deg=radius,
+                    earth_brightness=float(rng.uniform(0.2, 0.8)))

@@ -18,6 +18,7 @@ from ..errors import SatSplatError
 MATERIAL_KINDS: tuple[str, ...] = (
     "mli_gold", "mli_silver", "white_paint", "black_paint", "radiator", "aluminium",
     "solar_cells", "panel_back", "dish_reflector", "nozzle_metal", "black_plastic",
+    "mli_black", "kapton_amber", "osr_mirror", "ion_grid",
 )
 
 
@@ -63,6 +64,10 @@ _BASE = {
     "dish_reflector": ((0.85, 0.85, 0.82), 0.5, 0.0, 0.0),
     "nozzle_metal": ((0.25, 0.24, 0.23), 0.35, 1.0, 0.0),
     "black_plastic": ((0.05, 0.05, 0.05), 0.6, 0.0, 0.0),
+    "mli_black": ((0.04, 0.04, 0.045), 0.35, 0.6, 0.6),      # black Kapton blanket, crinkled
+    "kapton_amber": ((0.55, 0.22, 0.05), 0.3, 0.4, 0.5),      # amber Kapton, crinkled
+    "osr_mirror": ((0.9, 0.9, 0.92), 0.05, 1.0, 0.0),         # optical solar reflector tiles
+    "ion_grid": ((0.3, 0.3, 0.32), 0.45, 1.0, 0.0),           # molybdenum / carbon grid
 }
 
 
@@ -80,6 +85,8 @@ def make_material(kind: str, rng: np.random.Generator | None = None, jitter: flo
         pattern = {"rows": 8, "cols": 6, "gap": 0.06, "gap_color": (0.6, 0.6, 0.62)}
     elif kind == "radiator":
         pattern = {"rows": 10, "cols": 6, "gap": 0.04, "gap_color": (0.3, 0.3, 0.32)}
+    elif kind == "osr_mirror":
+        pattern = {"rows": 16, "cols": 12, "gap": 0.06, "gap_color": (0.2, 0.2, 0.22)}
     args = dict(kind=kind, color=tuple(float(c) for c in color), roughness=float(rough), metallic=float(metal),
                 bump=float(bump), pattern=pattern)
     pat = overrides.pop("pattern", None)

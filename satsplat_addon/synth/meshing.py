@@ -139,15 +139,17 @@ def _bus(m: MeshData, p: dict, shape: str) -> None:
     if shape == "box":
         fm = (fm + [0] * 6)[:6]
         m.add_box((0, 0, 0), (p["sx"], p["sy"], p["sz"]), mats=fm)
-    elif shape == "hex_prism":
-        fm = (fm + [0] * 8)[:8]
+    elif shape in ("hex_prism", "oct_prism"):
+        n = 6 if shape == "hex_prism" else 8
+        fm = (fm + [0] * (n + 2))[:n + 2]
         r, h = p["radius"], p["height"] / 2
-        ring = _ring(r, 6)
-        for k in range(6):  # side k lies between vertices k and k+1 (normal at 30 + 60k deg)
-            a, b = ring[k], ring[(k + 1) % 6]
+        # side k lies between vertices k and k+1: normals at 30 + 60k deg (hex), 45k deg (oct)
+        ring = _ring(r, n, 0.0 if n == 6 else -np.pi / 8)
+        for k in range(n):
+            a, b = ring[k], ring[(k + 1) % n]
             m.add_polygon([a + [0, 0, -h], b + [0, 0, -h], b + [0, 0, h], a + [0, 0, h]], fm[k])
-        m.add_polygon(ring + [0, 0, h], fm[6])
-        m.add_polygon((ring + [0, 0, -h])[::-1], fm[7])
+        m.add_polygon(ring + [0, 0, h], fm[n])
+        m.add_polygon((ring + [0, 0, -h])[::-1], fm[n + 1])
     else:
         fm = (fm + [0] * 3)[:3]
         r, h, seg = p["radius"], p["height"] / 2, int(p.get("segments", 32))
@@ -222,7 +224,39 @@ def _disc_array(m: MeshData, p: dict) -> None:
     m.add_box((0, 0, zc - r / 2), (0.05, 0.05, r), mats=(2,) * 6)
 
 
+def _offset_dish(m: MeshData, p: dict) -> None:
+    """An offset-fed reflector: the paraboloid over a disc whose centre is off its axis."""
+    r, d = p["radius"], p["depth"]
+    t = float(p.get("thickness", 0.02))
+    base = float(p.get("base", 0.0))
+    off = float(p["offset"]) * r
+    f = r * r / (4 * d)
+    rho = np.linspace(0.0, r, 9)[1:]
+    phi = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    x = off + rho[:, None] * np.cos(phi)[None, :]
+    y = rho[:, None] * np.sin(phi)[None, :]
+    z = base + (x * x + y * y) / (4 * f)
+    for dz, rows in ((t / 2, slice(None)), (-t / 2, slice(None, None, -1))):
+        grid = np.stack([x, y, z + dz], -1)[rows]
+        m.add_grid(grid, 0)
+    z0 = base + off * off / (4 * f)
+    centre = np.stack([off + rho[0] * np.cos(phi), rho[0] * np.sin(phi)], 1)
+    m.add_polygon([(a, b, z0 + t / 2) for a, b in centre[::-1]], 0)
+    m.add_polygon([(a, b, z0 - t / 2) for a, b in centre], 0)
+    rim = np.stack([np.stack([x[-1], y[-1], z[-1] + dz], 1) for dz in (-t / 2, t / 2)])
+    m.add_grid(rim, 0)
+    m.add_tube(min(0.08, r * 0.2), z0 - 0.04, z0 + 0.01, 16, 1, center=(off, 0.0))
+    if p.get("feed", False):  # the feed at the focus, on one arm from the low rim point
+        fr = max(0.03, 0.08 * r)
+        m.add_tube(fr, base + f - 2 * fr, base + f, 16, 1)
+        x_low = off - r
+        _strut(m, (x_low, 0.0, base + x_low * x_low / (4 * f)), (0.0, 0.0, base + f - fr), max(0.01, 0.015 * r), 1)
+
+
 def _dish(m: MeshData, p: dict) -> None:
+    if float(p.get("offset", 0.0)) > 0:
+        _offset_dish(m, p)
+        return
     r, d = p["radius"], p["depth"]
     t = float(p.get("thickness", 0.02))
     base = float(p.get("base", 0.0))
@@ -271,7 +305,64 @@ def _strut(m: MeshData, p0, p1, radius: float, material: int, segments: int = 8)
     m.extend(tube.transformed(M))
 
 
+def _conical_horn(m: MeshData, p: dict) -> None:
+    rt, ra, L = p["throat"] / 2, p["aperture_x"] / 2, p["length"]
+    wall = 0.012
+    m.add_revolve(np.array([[rt, 0.0], [ra, L]]), 32, 0)             # outside
+    m.add_revolve(np.array([[ra, L], [ra - wall, L]]), 32, 0)        # lip
+    m.add_revolve(np.array([[ra - wall, L], [max(rt - wall, 0.005), 0.0]]), 32, 1)  # inside
+    m.add_polygon(_ring(rt, 32)[::-1], 0)
+    m.add_tube(rt + 0.02, -0.05, 0.0, 16, 0)                          # waveguide flange
+
+
+def _helix(m: MeshData, p: dict) -> None:
+    R, pitch, turns, a, g = p["radius"], p["pitch"], float(p["turns"]), p["wire_radius"], p["ground_radius"]
+    m.add_tube(g, -0.02, 0.0, 32, 1)  # ground plane
+    n = max(16, int(24 * turns))
+    s = np.linspace(0.0, 2 * np.pi * turns, n)
+    path = np.stack([R * np.cos(s), R * np.sin(s), 0.02 + pitch * s / (2 * np.pi)], 1)
+    tangent = np.stack([-R * np.sin(s), R * np.cos(s), np.full_like(s, pitch / (2 * np.pi))], 1)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    radial = np.stack([np.cos(s), np.sin(s), np.zeros_like(s)], 1)
+    binormal = np.cross(tangent, radial)
+    ang = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+    grid = path[:, None, :] + a * (np.cos(ang)[None, :, None] * radial[:, None, :]
+                                   + np.sin(ang)[None, :, None] * binormal[:, None, :])
+    m.add_grid(grid, 0)
+    m.add_tube(a * 1.5, 0.0, 0.03, 8, 0, center=(R, 0.0))  # feed post
+
+
+def _hall_thruster(m: MeshData, p: dict) -> None:
+    r, L, ch = p["radius"], p["length"], p["channel"]
+    r_in, r_out = r * (0.85 - ch), r * 0.85
+    m.add_tube(r, 0.0, L, 32, 0, caps=(True, False))
+    # top face: outer rim, the recessed annular channel (dark), the central pole
+    m.add_revolve(np.array([[r, L], [r_out, L]]), 32, 0)
+    m.add_revolve(np.array([[r_out, L], [r_out, L - 0.3 * r * ch], [r_in, L - 0.3 * r * ch], [r_in, L]]), 32, 1)
+    m.add_revolve(np.array([[r_in, L], [0.35 * r_in, L + 0.05 * r]]), 32, 0)
+    m.add_polygon(_ring(0.35 * r_in, 32) + [0, 0, L + 0.05 * r], 0)
+
+
+def _ion_thruster(m: MeshData, p: dict) -> None:
+    r, L, dome = p["radius"], p["length"], p["dome"]
+    m.add_tube(r, 0.0, L, 32, 0, caps=(True, False))
+    rho = np.linspace(r, 0.0, 6)
+    z = L + dome * (1 - (rho / r) ** 2)
+    m.add_revolve(np.stack([rho[:-1], z[:-1]], 1), 32, 1)
+    m.add_polygon(_ring(rho[-2], 32) + [0, 0, z[-2]], 1)
+
+
+def _star_tracker(m: MeshData, p: dict) -> None:
+    a, bl = p["size"], p["baffle_length"]
+    m.add_box((0, 0, a / 2), (a, a, a), mats=(0,) * 6)
+    m.add_revolve(np.array([[0.3 * a, a], [0.6 * a, a + bl]]), 24, 1)
+    m.add_revolve(np.array([[0.55 * a, a + bl], [0.25 * a, a]]), 24, 1)
+
+
 def _horn(m: MeshData, p: dict) -> None:
+    if p.get("conical", False):
+        _conical_horn(m, p)
+        return
     th, ax, ay, L = p["throat"] / 2, p["aperture_x"] / 2, p["aperture_y"] / 2, p["length"]
     wall = 0.012
     b = [(-th, -th, 0), (th, -th, 0), (th, th, 0), (-th, th, 0)]
@@ -322,7 +413,7 @@ def part_mesh(part: Part) -> MeshData:
     """The part's mesh in its local frame."""
     m = MeshData()
     s, p = part.shape, part.params
-    if s in ("box", "hex_prism", "cylinder"):
+    if s in ("box", "hex_prism", "oct_prism", "cylinder"):
         _bus(m, p, s)
     elif s == "panel_wing":
         _panel_wing(m, p)
@@ -336,6 +427,14 @@ def part_mesh(part: Part) -> MeshData:
         _patch_array(m, p)
     elif s == "nozzle":
         _nozzle(m, p)
+    elif s == "helix":
+        _helix(m, p)
+    elif s == "hall_thruster":
+        _hall_thruster(m, p)
+    elif s == "ion_thruster":
+        _ion_thruster(m, p)
+    elif s == "star_tracker":
+        _star_tracker(m, p)
     else:
         _rod(m, p)
     n_mat = len(part.materials)

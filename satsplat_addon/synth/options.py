@@ -84,16 +84,38 @@ def scene_spec_from_options(family: str | None = None, seed: int | None = None, 
         points_per_frame=int(points_per_frame), seed=int(scene_seed))
 
 
+def _names(value) -> tuple[str, ...]:
+    """A comma-separated list of family names (or a sequence of them) as a tuple."""
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(v.strip() for v in value.split(",") if v.strip())
+    return tuple(value)
+
+
 def dataset_spec_from_options(family: str = "known", designs: int = 100, views_per_design: int = 10, seed: int = 0,
                               val_fraction: float = 0.2, width: int = 320, height: int = 240,
                               samples: int | None = None, denoise: bool = True, threads: int = 0,
                               noise: float = 0.0, min_visible: float | None = None,
-                              min_size: float | None = None, fov: float = 45.0) -> DatasetSpec:
+                              min_size: float | None = None, fov: float = 45.0, families=None,
+                              val_families=None, val_family_designs: int = 0, views: str = "classic",
+                              augment: str = "none", range_factor=None) -> DatasetSpec:
+    """``families`` / ``val_families``: comma-separated names; ``augment``: a preset of
+    ``synth.augment.PRESETS``; ``range_factor``: (low, high) or None for the mode's default
+    (classic 0.7-1.3; varied 0.45-3.5)."""
+    from .augment import PRESETS
+
+    if augment not in PRESETS:
+        raise SatSplatError(f"--augment must be one of {', '.join(PRESETS)}, got {augment!r}")
     rules = LabelRules()
+    if range_factor is None:
+        range_factor = (0.45, 3.5) if views == "varied" else (0.7, 1.3)
     return DatasetSpec(family=family, designs=int(designs), views_per_design=int(views_per_design), seed=int(seed),
                        val_fraction=float(val_fraction),
                        render=render_from_options(width, height, samples, denoise, threads, noise, 0.0, seed),
                        labels=LabelRules(rules.min_visible_fraction if min_visible is None else float(min_visible),
                                          rules.min_size_px if min_size is None else float(min_size)),
-                       fov_deg=float(fov))
+                       fov_deg=float(fov), families=_names(families), val_families=_names(val_families),
+                       val_family_designs=int(val_family_designs), views=views, augment=PRESETS[augment],
+                       range_factor=tuple(float(v) for v in range_factor))
 

@@ -73,6 +73,11 @@ def _bus(b: _Builder, fam: FamilySettings, rng) -> tuple[Part, dict[str, Face], 
         order = [f"side{30 + 60 * k}" for k in range(6)] + ["top", "bottom"]
         lateral = ["side30", "side150", "side210", "side330"]
         face_slots = {name: (1 if name in ("top", "bottom") else 0) for name in order}
+    elif shape == "oct_prism":
+        params = {"radius": width / 2, "height": height}
+        order = [f"side{45 * k}" for k in range(8)] + ["top", "bottom"]
+        lateral = [n for n in order[:8] if n not in ("side90", "side270")]
+        face_slots = {name: (1 if name in ("top", "bottom") else 0) for name in order}
     else:
         params = {"radius": width / 2, "height": height, "segments": 32}
         order, lateral, face_slots = ["side", "top", "bottom"], [], {"side": 0, "top": 1, "bottom": 1}
@@ -190,6 +195,54 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
     rng.shuffle(candidates)
     for face in candidates:
         tilt = rotation_about("x", _u(rng, (-0.35, 0.35))) @ rotation_about("y", _u(rng, (-0.35, 0.35)))
+        if kind == "boom_dish":
+            if face.name in ("top", "bottom"):
+                continue
+            spot = face.place(rng, 0.1)
+            if spot is None:
+                continue
+            p = face.point(*spot)
+            boom = _u(rng, fam.boom_dish_length)
+            b.add("dish_boom", None, "rod", {"radius": _u(rng, (0.03, 0.05)), "length": boom + 0.02}, p, face.frame,
+                  (make_material("aluminium", rng),))
+            r = _u(rng, fam.dish_radius)
+            params = {"radius": r, "depth": r * _u(rng, fam.dish_depth), "thickness": 0.02, "feed": True,
+                      "struts": int(rng.integers(3, 5)), "base": 0.0}
+            if fam.dish_offset > 0 and rng.random() < fam.dish_offset:
+                params["offset"] = _u(rng, (0.6, 1.1))
+            aim = face.frame @ rotation_about("x", _u(rng, (-1.3, 1.3))) @ rotation_about("y", _u(rng, (-0.4, 0.4)))
+            b.add("dish", "antenna", "dish", params, p + (boom + 0.02) * face.normal, aim,
+                  (make_material("dish_reflector", rng), make_material(str(rng.choice(["mli_gold", "black_paint",
+                                                                                         "white_paint"])), rng)))
+            return True
+        if kind == "helix":
+            R = _u(rng, (0.04, 0.12))
+            ground = R * _u(rng, (1.6, 2.6))
+            spot = face.place(rng, ground + 0.01)
+            if spot is None:
+                continue
+            b.add("helix", "antenna", "helix",
+                  {"radius": R, "pitch": R * _u(rng, (1.2, 2.0)), "turns": _i(rng, fam.helix_turns),
+                   "wire_radius": _u(rng, (0.006, 0.014)), "ground_radius": ground},
+                  face.point(*spot), face.frame @ tilt,
+                  (make_material(str(rng.choice(["aluminium", "mli_gold", "white_paint"])), rng),
+                   make_material(str(rng.choice(["aluminium", "white_paint", "black_paint"])), rng)))
+            return True
+        if kind == "phased_array":
+            side = _u(rng, fam.array_size)
+            sx, sy = side * _u(rng, (0.7, 1.3)), side * _u(rng, (0.7, 1.3))
+            lim = 1.2 if face.round else 1.7
+            sx, sy = min(sx, lim * face.half_u), min(sy, lim * (face.half_u if face.round else face.half_v))
+            spot = face.place(rng, 0.5 * np.hypot(sx, sy))
+            if spot is None:
+                continue
+            b.add("phased_array", "antenna", "patch_array",
+                  {"sx": sx, "sy": sy, "thickness": _u(rng, (0.03, 0.08)), "rows": _i(rng, fam.array_elements),
+                   "cols": _i(rng, fam.array_elements)},
+                  face.point(*spot), face.frame,
+                  (make_material(str(rng.choice(["white_paint", "black_paint", "panel_back"])), rng),
+                   make_material(str(rng.choice(["mli_gold", "aluminium", "black_plastic"])), rng)))
+            return True
         if kind == "dish":
             r = min(_u(rng, fam.dish_radius), 0.9 * bus_width)
             mast = _u(rng, fam.mast_length)
@@ -202,9 +255,11 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
                 b.add("mast", None, "rod", {"radius": _u(rng, (0.03, 0.05)), "length": mast + 0.02}, p, face.frame,
                       (make_material("aluminium", rng),))
                 p = p + mast * face.normal
-            b.add("dish", "antenna", "dish",
-                  {"radius": r, "depth": r * _u(rng, (0.15, 0.3)), "thickness": 0.02, "feed": True,
-                   "struts": int(rng.integers(3, 5)), "base": 0.0},
+            params = {"radius": r, "depth": r * _u(rng, fam.dish_depth), "thickness": 0.02, "feed": True,
+                      "struts": int(rng.integers(3, 5)), "base": 0.0}
+            if fam.dish_offset > 0 and rng.random() < fam.dish_offset:
+                params["offset"] = _u(rng, (0.6, 1.1))
+            b.add("dish", "antenna", "dish", params,
                   p, face.frame @ tilt, (make_material("dish_reflector", rng),
                                          make_material(str(rng.choice(["mli_gold", "black_paint"])), rng)))
             return True
@@ -213,8 +268,10 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
             spot = face.place(rng, max(ax, ay) / 2 + 0.02)
             if spot is None:
                 continue
-            b.add("horn", "antenna", "horn",
-                  {"throat": _u(rng, (0.06, 0.1)), "aperture_x": ax, "aperture_y": ay, "length": _u(rng, (0.2, 0.5))},
+            params = {"throat": _u(rng, (0.06, 0.1)), "aperture_x": ax, "aperture_y": ay, "length": _u(rng, (0.2, 0.5))}
+            if fam.horn_conical > 0 and rng.random() < fam.horn_conical:
+                params["conical"] = True
+            b.add("horn", "antenna", "horn", params,
                   face.point(*spot), face.frame @ tilt,
                   (make_material(str(rng.choice(["aluminium", "white_paint", "mli_gold"])), rng),
                    make_material("black_paint", rng)))
@@ -224,7 +281,7 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
             if spot is None:
                 continue
             lean = rotation_about("x", _u(rng, (-0.8, 0.8)))
-            b.add("whip", "antenna", "rod", {"radius": _u(rng, (0.025, 0.045)), "length": _u(rng, (0.8, 2.0))},
+            b.add("whip", "antenna", "rod", {"radius": _u(rng, (0.025, 0.045)), "length": _u(rng, fam.whip_length)},
                   face.point(*spot), face.frame @ lean,
                   (make_material(str(rng.choice(["aluminium", "white_paint", "black_paint"])), rng),))
             return True
@@ -247,8 +304,8 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
 
 # ------------------------------------------------------------------------------------ thrusters
 def _nozzle(b: _Builder, rng, face: Face, a: float, bb: float, exit_r: float, stem: str = "nozzle",
-            R: np.ndarray | None = None):
-    length = exit_r * _u(rng, (1.4, 2.4))
+            R: np.ndarray | None = None, length_factor: tuple = (1.4, 2.4)):
+    length = exit_r * _u(rng, length_factor)
     b.add(stem, "thruster", "nozzle",
           {"exit_radius": exit_r, "throat_radius": exit_r * _u(rng, (0.25, 0.4)), "length": length,
            "chamber_radius": exit_r * _u(rng, (0.4, 0.6)), "chamber_length": exit_r * _u(rng, (0.4, 0.8))},
@@ -256,15 +313,45 @@ def _nozzle(b: _Builder, rng, face: Face, a: float, bb: float, exit_r: float, st
           (make_material("nozzle_metal", rng), make_material(str(rng.choice(["mli_gold", "aluminium"])), rng)))
 
 
+def _electric(b: _Builder, fam, rng, face: Face, faces: dict[str, Face]) -> None:
+    """Hall or gridded ion thrusters on the engine face (or, when it is full, on side faces)."""
+    for _ in range(_i(rng, fam.electric_count)):
+        kind = _choice(rng, fam.electric_kinds)
+        r = _u(rng, fam.electric_radius)
+        lateral = [f for n, f in faces.items() if n.startswith("side") and n not in ("side90", "side270")]
+        for f in [face] + [lateral[k] for k in rng.permutation(len(lateral))]:
+            spot = f.place(rng, r + 0.02)
+            if spot is None:
+                continue
+            tilt = rotation_about("x", _u(rng, (-0.3, 0.3)))
+            body = make_material(str(rng.choice(["aluminium", "black_paint", "mli_silver"])), rng)
+            if kind == "hall":
+                b.add("hall_thruster", "thruster", "hall_thruster",
+                      {"radius": r, "length": r * _u(rng, (0.5, 1.0)), "channel": _u(rng, (0.15, 0.3))},
+                      f.point(*spot), f.frame @ tilt, (body, make_material("black_plastic", rng)))
+            else:
+                b.add("ion_thruster", "thruster", "ion_thruster",
+                      {"radius": r, "length": r * _u(rng, (0.6, 1.4)), "dome": r * _u(rng, (0.05, 0.2))},
+                      f.point(*spot), f.frame @ tilt, (body, make_material("ion_grid", rng)))
+            break
+
+
 def _thrusters(b: _Builder, fam, rng, faces: dict[str, Face]) -> None:
     layout = _choice(rng, fam.thruster_layouts)
-    face = faces[fam.engine_face]
+    face = faces[_choice(rng, fam.engine_faces) if fam.engine_faces else fam.engine_face]
     if layout in ("single", "single_rcs"):
         r = min(_u(rng, fam.main_exit_radius), 0.45 * face.half_u)
         spot = face.place(rng, r + 0.02, centre_first=True)
         if spot is not None:
             _nozzle(b, rng, face, *spot, r)
-    if layout == "cluster":
+    if layout in ("apogee", "apogee_rcs"):  # a long-extension apogee motor at the centre of the face
+        r = min(_u(rng, fam.apogee_exit_radius), 0.45 * face.half_u)
+        spot = face.place(rng, r + 0.02, centre_first=True)
+        if spot is not None:
+            _nozzle(b, rng, face, *spot, r, stem="apogee_motor", length_factor=(2.4, 4.0))
+    if layout in ("electric", "electric_rcs"):
+        _electric(b, fam, rng, face, faces)
+    if layout in ("cluster", "cluster_rcs"):
         n = _i(rng, (2, 4))
         r = min(_u(rng, fam.cluster_exit_radius), 0.3 * face.half_u)
         ring = r * _u(rng, (1.3, 1.7)) if n > 1 else 0.0
@@ -275,7 +362,7 @@ def _thrusters(b: _Builder, fam, rng, faces: dict[str, Face]) -> None:
             if face.fits(a, bb, r, 0.01):
                 face.occupied.append((a, bb, r))
                 _nozzle(b, rng, face, a, bb, r)
-    if layout in ("single_rcs", "rcs_quads"):
+    if layout in ("single_rcs", "rcs_quads", "apogee_rcs", "cluster_rcs", "electric_rcs"):
         r = _u(rng, fam.rcs_exit_radius)
         lateral = [f for n, f in faces.items() if n.startswith("side") and not f.full and n not in ("side90", "side270")]
         rng.shuffle(lateral)
@@ -306,4 +393,23 @@ def sample_design(family: str | FamilySettings, seed: int) -> SpacecraftDesign:
         placed += _antenna(b, fam, rng, _choice(rng, fam.antenna_kinds), faces, 2 * bus_radius)
     if placed == 0:  # every design has at least one antenna: put a whip on the top cap
         placed += _antenna(b, fam, rng, "rod", faces, 2 * bus_radius)
+    if fam.star_trackers[1] > 0:
+        _star_trackers(b, fam, rng, faces)
     return SpacecraftDesign(fam.name, int(seed), tuple(b.parts))
+
+
+def _star_trackers(b: _Builder, fam, rng, faces: dict[str, Face]) -> None:
+    """Unlabelled star-tracker heads (a cube and a sun baffle) canted off free bus faces."""
+    for _ in range(_i(rng, fam.star_trackers)):
+        size = _u(rng, (0.08, 0.16))
+        for face in [faces[k] for k in rng.permutation(sorted(faces))]:
+            if face.name in ("side90", "side270"):
+                continue
+            spot = face.place(rng, 0.6 * size + 0.02, tries=10)
+            if spot is None:
+                continue
+            cant = rotation_about("x", _u(rng, (0.3, 0.7))) @ rotation_about("z", _u(rng, (0, 2 * np.pi)))
+            b.add("star_tracker", None, "star_tracker", {"size": size, "baffle_length": size * _u(rng, (0.8, 1.6))},
+                  face.point(*spot), face.frame @ cant,
+                  (make_material(str(rng.choice(["black_paint", "aluminium"])), rng), make_material("black_paint", rng)))
+            break

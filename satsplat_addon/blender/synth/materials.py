@@ -79,7 +79,7 @@ def build_material(spec: MaterialSpec, name: str) -> "bpy.types.Material":
         nt.links.new(grid.outputs["Color"], bsdf.inputs["Base Color"])
         bsdf.inputs["Coat Weight"].default_value = 0.3  # cover glass
         bsdf.inputs["Coat Roughness"].default_value = 0.05
-    elif spec.kind == "radiator" and pat:
+    elif spec.kind in ("radiator", "osr_mirror") and pat:
         mapping = nt.nodes.new("ShaderNodeMapping")
         mapping.inputs["Scale"].default_value = (1 / 0.6, 1 / 0.6, 1.0)  # a 0.6 m tile repeat of the grid
         nt.links.new(coord.outputs["UV"], mapping.inputs["Vector"])

@@ -53,6 +53,12 @@ def _quiet_stdout(quiet: bool):
         os.close(devnull)
 
 
+def _world_key(lighting: Lighting) -> tuple:
+    """What the world shader depends on (a change rebuilds it)."""
+    return (lighting.stars, lighting.star_seed, lighting.earth_visible, lighting.earth_radius_deg,
+            lighting.earth_brightness, tuple(lighting.earth_direction) if lighting.earth_visible else None)
+
+
 class BlenderSceneRenderer:
     def __init__(self, target: TargetSpec, design: SpacecraftDesign | None, settings: RenderSettings,
                  lighting: Lighting | None = None, quiet: bool = True):
@@ -133,7 +139,7 @@ class BlenderSceneRenderer:
         if (camera.width, camera.height) != (self.settings.width, self.settings.height):
             raise SatSplatError(f"camera {camera.name!r} is {camera.width}x{camera.height}, the render settings "
                                 f"{self.settings.width}x{self.settings.height}")
-        if lighting.stars != self._world_lighting.stars or lighting.star_seed != self._world_lighting.star_seed:
+        if _world_key(lighting) != _world_key(self._world_lighting):
             old = self.scene.world
             self._world_lighting = lighting
             setup_world(self.scene, lighting)
