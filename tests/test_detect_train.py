@@ -46,6 +46,16 @@ def test_bad_requests_are_refused_before_training(tmp_path):
         train_detector(TrainSettings(data=data), tmp_path / "o", resume=True)
 
 
+@pytest.mark.skipif(not HAS_ULTRALYTICS, reason="needs the train extra (ultralytics): run `make train-env`")
+def test_a_model_that_does_not_exist_is_refused_before_training(tmp_path):
+    from satsplat_addon.detect.train import TrainSettings, train_detector
+
+    data = _shapes().make_shapes_dataset(tmp_path / "ds", 2, 1)
+    with pytest.raises(SatSplatError, match="no such architecture"):
+        train_detector(TrainSettings(data=data, model="yolo99x.yaml"), tmp_path / "o")
+    assert not (tmp_path / "o" / "runs").exists()
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not HAS_ULTRALYTICS, reason="needs the train extra (ultralytics): run `make train-env`")
 def test_train_export_and_detect(tmp_path, capsys):

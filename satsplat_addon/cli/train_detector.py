@@ -36,6 +36,8 @@ def register(sub) -> None:
     p.add_argument("--degrees", type=float, default=d["degrees"],
                    help=f"random rotation, +- degrees (default {d['degrees']:g})")
     p.add_argument("--shear", type=float, default=d["shear"], help=f"random shear, +- degrees (default {d['shear']:g})")
+    p.add_argument("--hours", type=float, default=d["hours"],
+                   help="train for this many hours instead of --epochs (the LR schedule fits the budget)")
     p.add_argument("--fixed-shape", action="store_true", help="export a fixed batch-1 input instead of dynamic")
     p.add_argument("--resume", action="store_true",
                    help="continue OUT's interrupted run from its last epoch (give the same options again)")
@@ -51,7 +53,8 @@ def run(args) -> int:
     settings = TrainSettings(data=Path(args.data), model=args.model, imgsz=args.imgsz, epochs=args.epochs,
                              batch=args.batch, device=args.device, workers=args.workers, seed=args.seed,
                              patience=args.patience, opset=args.opset, dynamic=not args.fixed_shape,
-                             close_mosaic=args.close_mosaic, degrees=args.degrees, shear=args.shear)
+                             close_mosaic=args.close_mosaic, degrees=args.degrees, shear=args.shear,
+                             hours=args.hours)
     res = train_detector(settings, args.out, verbose=args.verbose, resume=args.resume)
     t = res.card_data["time"]
     m = res.card_data["metrics"].get("satsplat_onnx", {}).get("overall", {})

@@ -54,6 +54,7 @@ class TrainSettings:
     close_mosaic: int = 0
     degrees: float = 10.0          # the paper's rotation augmentation (ultralytics default 0)
     shear: float = 5.0             # the paper's shear augmentation, degrees (ultralytics default 0)
+    hours: float | None = None     # a wall-clock budget: ultralytics fits the epochs and LR schedule to it
     extra: dict = field(default_factory=dict)  # further ultralytics train arguments (e.g. {"mosaic": 0.5})
 
 
@@ -216,6 +217,8 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
     if settings.epochs < 1 or settings.batch < 1 or settings.imgsz < 32:
         raise SatSplatError(f"epochs and batch must be >= 1 and imgsz >= 32 (got {settings.epochs}, "
                             f"{settings.batch}, {settings.imgsz})")
+    if settings.hours is not None and not (settings.hours > 0):
+        raise SatSplatError(f"--hours must be a positive number of hours, got {settings.hours}")
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out_dir)
     plain = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(settings).items()}
@@ -267,6 +270,8 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
                 patience=settings.patience, amp=False, plots=False, pretrained=False, project=str(out_dir / "runs"),
                 name=_RUN_NAME, exist_ok=True, verbose=verbose, close_mosaic=settings.close_mosaic,
                 degrees=settings.degrees, shear=settings.shear)
+    if settings.hours is not None:
+        args["time"] = float(settings.hours)
     args.update(settings.extra)
     if resume:
         args = dict(resume=True, verbose=verbose)  # ultralytics restores the run's arguments from last.pt
