@@ -142,3 +142,22 @@ def test_partmap_ply_round_trip(tmp_path):
     (tmp_path / "cut.ply").write_bytes(data[:-5])
     with pytest.raises(SatSplatError, match="the header says 7"):
         read_partmap_ply(tmp_path / "cut.ply")
+
+
+def test_blender_shows_the_part_map_coloured_by_class(tmp_path, addon):
+    bpy = pytest.importorskip("bpy")
+    from satsplat_addon.partmap.ply import CLASS_COLORS
+
+    means = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    probs = np.array([[0.9, 0, 0, 0, 0.1], [0, 0.8, 0, 0, 0.2], [0, 0, 0.1, 0, 0.9], [0, 0, 0, 0.7, 0.3]])
+    write_partmap_ply(tmp_path / "pm.ply", means, probs)
+    assert bpy.ops.satsplat.import_partmap(filepath=str(tmp_path / "pm.ply")) == {"FINISHED"}
+    obj = bpy.data.objects["SatSplat Part Map"]
+    assert len(obj.data.vertices) == 4
+    col = np.empty(16, np.float32)
+    obj.data.color_attributes["Col"].data.foreach_get("color_srgb", col)
+    np.testing.assert_allclose(col.reshape(4, 4)[:, :3] * 255, CLASS_COLORS[[0, 1, 4, 3]], atol=1.0)
+    assert bpy.ops.satsplat.import_partmap(filepath=str(tmp_path / "pm.ply"), labelled_only=True) == {"FINISHED"}
+    assert len(bpy.data.objects["SatSplat Part Map"].data.vertices) == 3
+    with pytest.raises(RuntimeError, match="cannot read the part map"):  # an error report, no traceback
+        bpy.ops.satsplat.import_partmap(filepath=str(tmp_path / "none.ply"))

@@ -14,6 +14,7 @@ MODULES: tuple[str, ...] = (
     "prefs",
     "ops_poses",
     "ops_model",
+    "ops_partmap",
     "ops_rig",
     "ops_render",
     "ops_results",

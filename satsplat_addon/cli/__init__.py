@@ -26,6 +26,7 @@ COMMANDS: tuple[str, ...] = (
     "evaluate",
     "train-detector",
     "run",
+    "partmap",
     "experiment",
     "demo",
 )
