@@ -198,3 +198,14 @@ def test_safeguards_protect_the_known_satellite_and_keep_the_unknown_gain():
     assert gains["known", "paper"] < -0.1
     assert gains["known", "protected"] >= -0.01
     assert gains["unknown", "protected"] >= 0.05 and gains["unknown", "paper"] >= 0.05
+
+
+def test_split_gap_keeps_neighbours_of_validation_frames_out_of_test():
+    plain = split_frames(84, 0.5, block=6, seed=0)
+    gapped = split_frames(84, 0.5, block=6, seed=0, gap=1, circular=True)
+    assert gapped.val == plain.val and set(gapped.test) < set(plain.test)
+    val = set(gapped.val)
+    for t in gapped.test:  # no test frame touches a validation frame, across the orbit's seam too
+        assert (t - 1) % 84 not in val and (t + 1) % 84 not in val
+    dropped = set(plain.test) - set(gapped.test)
+    assert all(((t - 1) % 84 in val) or ((t + 1) % 84 in val) for t in dropped)

@@ -96,11 +96,17 @@ def test_experiment_table_tunes_on_validation_and_scores_on_test(tiny_scene, tmp
                                                       ("circular-equidistant_r0.05_m2_s0", "satsplat-paper"),
                                                       ("circular-equidistant_r0.05_m2_s0", "satsplat-guarded"),
                                                       ("circular-equidistant_r0.05_m2_s0", "wbf")}
-    # the guard applies the tuned ensemble only where it beat the real frames on validation
+    # the guard applies the tuned ensemble only where the lower bound of its paired validation gain is above 0
     rig = "circular-equidistant_r0.05_m2_s0"
     tuned, guarded, real_row = table.row(rig, "satsplat"), table.row(rig, "satsplat-guarded"), table.row("-", "real")
-    applied = tuned.val_map50 > real_row.val_map50
-    assert guarded.params["applied"] is applied
+    gain = guarded.params["val_gain"]
+    applied = gain["low"] > 0
+    assert guarded.params["applied"] is applied and gain["low"] <= gain["estimate"] <= gain["high"]
+    assert gain["estimate"] == pytest.approx(tuned.val_map50 - real_row.val_map50, abs=1e-9)
+    # every row has its test interval and a paired test against the real frames
+    for r in table.rows:
+        assert r.ci["low"] <= r.test.map50 + 1e-9 and r.test.map50 <= r.ci["high"] + 1e-9
+    assert real_row.vs_real["estimate"] == 0 and real_row.vs_real["p_value"] == 1.0
     assert guarded.test.map50 == (tuned if applied else real_row).test.map50
     # the literal method's row searches the same thresholds with every safeguard off
     from satsplat_addon.ensemble import SatSplatParams

@@ -58,11 +58,26 @@ class Split:
         object.__setattr__(self, "test", test)
 
 
-def split_frames(n_frames: int, val_fraction: float = 0.5, block: int = 8, seed: int = 0) -> Split:
+def split_frames(n_frames: int, val_fraction: float = 0.5, block: int = 8, seed: int = 0, gap: int = 0,
+                 circular: bool = False) -> Split:
     """Contiguous blocks of ``block`` frames, dealt to validation (``val_fraction`` of the blocks,
-    rounded, at least one) and test (the rest, at least one) by a permutation seeded with ``seed``."""
-    if block < 1 or not (0.0 < val_fraction < 1.0):
-        raise SatSplatError("split_frames needs block >= 1 and 0 < val_fraction < 1")
+    rounded, at least one) and test (the rest, at least one) by a permutation seeded with ``seed``.
+
+    ``gap`` frames on the test side of every validation/test boundary are left out of both
+    splits, so near-duplicate neighbours never straddle them; ``circular`` (a closed orbit)
+    makes the last frame a neighbour of the first."""
+    if block < 1 or not (0.0 < val_fraction < 1.0) or gap < 0:
+        raise SatSplatError("split_frames needs block >= 1, 0 < val_fraction < 1 and gap >= 0")
+    if gap:
+        plain = split_frames(n_frames, val_fraction, block, seed)
+        val = np.array(plain.val)
+        dist = np.abs(np.asarray(plain.test)[:, None] - val[None, :])
+        if circular:
+            dist = np.minimum(dist, n_frames - dist)
+        test = tuple(int(t) for t, d in zip(plain.test, dist.min(axis=1)) if d > gap)
+        if not test:
+            raise SatSplatError(f"a gap of {gap} frames leaves no test frame (blocks of {block})")
+        return Split(plain.val, test)
     starts = np.arange(0, n_frames, block)
     if len(starts) < 2:
         raise SatSplatError(f"{n_frames} frames in blocks of {block} cannot be split into validation and test")

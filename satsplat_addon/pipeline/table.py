@@ -8,6 +8,14 @@ configuration is also chosen on validation (highest validation mAP@0.5), never o
 A satellite on which nothing may be tuned (the Sentinel-6 CAD model) takes the parameters and the
 best rig chosen on another satellite's validation frames and is scored on all its frames
 (:func:`score_transferred`).
+
+Uncertainty, with rules fixed before any test number is seen: every row carries a 95 % block-
+bootstrap interval of its test mAP@0.5 and a paired bootstrap test against the real frames on
+the same test frames (``evaluate.bootstrap``, blocks of ``block`` frames). The guarded row uses
+the tuned ensemble only where the lower bound of its paired validation gain over the real
+frames is above 0. On orbits of at least four blocks the split leaves out the test frames next
+to a validation frame (``gap`` 1, the orbit closed), so near-duplicate neighbours never
+straddle validation and test.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import numpy as np
 
 from ..ensemble import SatSplatParams, grid_search, make_ensembler, split_frames
 from ..ensemble.search import DEFAULT_GRID, Split
+from ..evaluate.bootstrap import bootstrap_map50, paired_bootstrap
 from ..evaluate.metrics import EvalResult, evaluate_detections
 from .params_io import params_from_json, params_to_json
 from .run import NO_RIG, SceneRun
@@ -30,6 +39,9 @@ PAPER = "satsplat-paper"
 #: SatSplatYOLO behind a validation guard: the tuned ensemble where it beat the real frames on the
 #: validation frames, the real frames unchanged where it did not (decided per rig, on validation only).
 GUARDED = "satsplat-guarded"
+
+#: Bootstrap replicates of every interval and paired test.
+N_BOOT = 1000
 
 #: WBF's two thresholds, searched on validation like SatSplatYOLO's.
 WBF_GRID = {"iou_thr": (0.4, 0.5, 0.55, 0.6, 0.7), "skip_box_thr": (0.0, 0.1, 0.25)}
@@ -61,12 +73,14 @@ class TableRow:
     test: EvalResult
     val_map50: float
     params: dict = field(default_factory=dict)
+    ci: dict | None = None       # 95 % block-bootstrap interval of the test mAP@0.5
+    vs_real: dict | None = None  # paired test against the real frames on the test frames
 
     def to_json(self) -> dict:
         t = self.test
         return {"rig": self.rig, "method": self.method, "precision": _num(t.precision), "recall": _num(t.recall),
                 "map50": _num(t.map50), "map50_95": _num(t.map50_95), "val_map50": _num(self.val_map50),
-                "params": self.params}
+                "ci95": self.ci, "vs_real": self.vs_real, "params": self.params}
 
 
 @dataclass
@@ -88,18 +102,29 @@ class SatelliteTable:
                 "best_rig": self.best_rig, "rows": [r.to_json() for r in self.rows]}
 
 
+def _uncertainty(preds, real, gts, block: int) -> tuple[dict, dict]:
+    """The row's test interval and its paired test against the real frames (same frames, same replicates)."""
+    ci = bootstrap_map50(preds, gts, block=block, n_boot=N_BOOT, seed=0)
+    return ci.to_json(), paired_bootstrap(real, preds, gts, block=block, n_boot=N_BOOT, seed=0).to_json()
+
+
 def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, block: int = 6, seed: int = 0,
                    grid: dict | None = None, progress=None) -> SatelliteTable:
     gts = ground_truth(run.scene, run.frames)
-    split = split_frames(len(run.frames), val_fraction, block, seed)
+    n = len(run.frames)
+    split = split_frames(n, val_fraction, block, seed, gap=1 if n >= 4 * block else 0, circular=True)
     val, test = list(split.val), list(split.test)
+    gt_val, gt_test = [gts[i] for i in val], [gts[i] for i in test]
+    real_all = [r.detections for r in run.results[(NO_RIG, "real")]]
+    real_val, real_test = [real_all[i] for i in val], [real_all[i] for i in test]
     rows = []
     for (rig, method), results in run.results.items():
         if rig != NO_RIG:
             continue
         preds = [r.detections for r in results]
-        rows.append(TableRow(rig, method, _evaluate([preds[i] for i in test], [gts[i] for i in test]),
-                             map50([preds[i] for i in val], [gts[i] for i in val])))
+        tp = [preds[i] for i in test]
+        rows.append(TableRow(rig, method, _evaluate(tp, gt_test), map50([preds[i] for i in val], gt_val), {},
+                             *_uncertainty(tp, real_test, gt_test, block)))
     for rig in run.rigs:
         renders = run.renders[rig]
         for label, g in (("satsplat", grid or DEFAULT_GRID), (PAPER, grid or DEFAULT_GRID), ("wbf", WBF_GRID)):
@@ -110,15 +135,21 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
             s = grid_search(run.real, renders, gts, map50, split, g, base=base, method=method, progress=progress)
             ens = make_ensembler(method, s.params)
             preds = [ens(run.real[i], renders[i]).detections for i in test]
-            rows.append(TableRow(rig, label, _evaluate(preds, [gts[i] for i in test]), s.val_score,
-                                 {"chosen": s.best, "all": params_to_json(s.params)}))
+            rows.append(TableRow(rig, label, _evaluate(preds, gt_test), s.val_score,
+                                 {"chosen": s.best, "all": params_to_json(s.params)},
+                                 *_uncertainty(preds, real_test, gt_test, block)))
             if label == "satsplat":
-                use = s.val_score > s.baseline_val
-                guarded = preds if use else [run.real[i] for i in test]
-                rows.append(TableRow(rig, GUARDED, _evaluate(guarded, [gts[i] for i in test]),
+                # the rule, fixed before any test number: the ensemble only where its paired
+                # validation gain over the real frames has a 95 % lower bound above 0
+                val_preds = [ens(run.real[i], renders[i]).detections for i in val]
+                gain = paired_bootstrap(real_val, val_preds, gt_val, block=block, n_boot=N_BOOT, seed=0)
+                use = gain.low > 0
+                guarded = preds if use else real_test
+                rows.append(TableRow(rig, GUARDED, _evaluate(guarded, gt_test),
                                      s.val_score if use else s.baseline_val,
                                      {"chosen": s.best, "all": params_to_json(s.params),
-                                      "applied": bool(use)}))
+                                      "applied": bool(use), "val_gain": gain.to_json()},
+                                     *_uncertainty(guarded, real_test, gt_test, block)))
     sat_rows = [r for r in rows if r.method == "satsplat" and np.isfinite(r.val_map50)]
     best = max(sat_rows, key=lambda r: r.val_map50).rig if sat_rows else None
     return SatelliteTable(satellite, split, rows, best, test_frames=tuple(test))
