@@ -2,8 +2,16 @@
 
 They run the add-on's operators (``bpy.ops.satsplat.*``) in two ways:
 
-* ``python headless/<step>.py ARGS``           -- under the ``bpy`` wheel
+* ``python headless/<step>.py ARGS``           -- under the ``bpy`` module (pip install 'satsplat[blender]')
 * ``blender -b -P headless/<step>.py -- ARGS``  -- under a Blender binary (arguments after ``--``)
+
+Blender runs a ``-P`` file in ``__main__`` without putting its folder on ``sys.path``: each
+script puts its own folder there before ``import _common``, and nothing else relies on it.
+
+Which copy of the add-on runs (:func:`select_addon`): when the SatSplat extension is installed
+and enabled (``blender -b`` loads the user's preferences, so it is registered before the script
+runs), the script drives that copy and registers nothing; otherwise it imports the repository's
+``satsplat_addon`` (the folder above this one) and registers it for the duration. Never both.
 
 Exit codes: 0 success, 2 a SatSplat error (message on stderr, no traceback), 1 anything else.
 """
@@ -12,31 +20,81 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import os
 import sys
 from pathlib import Path
+from types import ModuleType
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads OpenMP (see satsplat_addon.cli)
 REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
+EXTENSION_ID = "satsplat"  # blender_manifest.toml's id: the extension imports as bl_ext.<repo>.satsplat
+
+_addon: ModuleType | None = None  # the satsplat_addon package in use
+_installed = False  # True: it belongs to the enabled extension (already registered)
 
 
 def script_args(argv: list[str] | None = None) -> list[str]:
+    """Blender passes its own arguments first: ours are the ones after ``--`` when it is there."""
     argv = sys.argv if argv is None else argv
     return argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
 
 
+def enabled_extension() -> str | None:
+    """The module name of the enabled SatSplat extension (``bl_ext.<repo>.satsplat``), or None."""
+    import bpy
+
+    for name in bpy.context.preferences.addons.keys():
+        if name.startswith("bl_ext.") and name.rsplit(".", 1)[-1] == EXTENSION_ID:
+            return name
+    return None
+
+
+def select_addon() -> tuple[ModuleType, bool]:
+    """The ``satsplat_addon`` package to drive and whether it is the installed extension's."""
+    global _addon, _installed
+    if _addon is None:
+        name = enabled_extension()
+        if name is not None:
+            _addon, _installed = importlib.import_module(f"{name}.satsplat_addon"), True
+        else:
+            if str(REPO) not in sys.path:
+                sys.path.insert(0, str(REPO))
+            _addon, _installed = importlib.import_module("satsplat_addon"), False
+    return _addon, _installed
+
+
+def core(module: str) -> ModuleType:
+    """A module of the package in use, e.g. ``core("cli.run")``."""
+    return importlib.import_module(f"{select_addon()[0].__name__}.{module}")
+
+
+def error_type() -> type[Exception]:
+    return core("errors").SatSplatError
+
+
 @contextlib.contextmanager
 def addon_registered():
-    """Register the add-on for the duration (unregistering matters: a registered class hangs exit)."""
-    import satsplat_addon
-
-    satsplat_addon.register()
+    """The add-on's operators for the duration: the enabled extension's as they are, or the
+    repository's, registered here and unregistered afterwards (a registered class hangs exit)."""
+    addon, installed = select_addon()
+    if installed:
+        print(f"satsplat: using the installed extension {addon.__name__.rsplit('.', 1)[0]} "
+              f"({getattr(addon, '__version__', '?')})")
+        yield
+        return
+    addon.register()
     try:
         yield
     finally:
-        satsplat_addon.unregister()
+        addon.unregister()
+
+
+def empty_scene() -> None:
+    """An empty scene, keeping the preferences (read_factory_settings would disable the extension)."""
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_factory_startup=True, use_empty=True)
 
 
 def call(op, **kwargs) -> None:
@@ -44,16 +102,14 @@ def call(op, **kwargs) -> None:
 
     In background mode bpy.ops turns an operator's ERROR report into RuntimeError("Error: ...").
     """
-    from satsplat_addon.errors import SatSplatError
-
     try:
         result = op(**kwargs)
     except RuntimeError as e:  # a failed poll reads "Operator bpy.ops.x.y.poll() <its message>"
         text = str(e).strip().removeprefix("Error: ").strip()
         text = text.replace(f"Operator bpy.ops.{op.idname_py()}.poll() ", f"{op.idname_py()}: ")
-        raise SatSplatError(text) from None
+        raise error_type()(text) from None
     if "FINISHED" not in result:
-        raise SatSplatError(f"{op.idname_py()} did not finish ({', '.join(sorted(result))}); see the report above")
+        raise error_type()(f"{op.idname_py()} did not finish ({', '.join(sorted(result))}); see the report above")
 
 
 def save_blend(path: str | None) -> None:
@@ -66,14 +122,19 @@ def save_blend(path: str | None) -> None:
 
 def main(build_parser, body) -> None:
     """Parse the script's arguments, run ``body(args)`` with the add-on registered, exit with its code."""
-    from satsplat_addon.errors import SatSplatError
-
+    try:
+        import bpy  # noqa: F401
+    except ModuleNotFoundError:
+        print("satsplat: error: this script needs Blender: run it as `blender -b -P SCRIPT -- ARGS`, or under "
+              "Python 3.11 with the bpy module (pip install 'satsplat[blender]')", file=sys.stderr)
+        sys.exit(2)
+    select_addon()
     parser: argparse.ArgumentParser = build_parser()
     args = parser.parse_args(script_args())
     try:
         with addon_registered():
             body(args)
-    except SatSplatError as e:
+    except error_type() as e:
         print(f"satsplat: error: {e}", file=sys.stderr)
         sys.exit(2)
     sys.exit(0)
@@ -81,9 +142,7 @@ def main(build_parser, body) -> None:
 
 def add_scene_arguments(p) -> None:
     """The arguments of ``satsplat run`` (same names, same defaults) plus --out, --open and --blend."""
-    from satsplat_addon.cli.run import add_run_arguments
-
-    add_run_arguments(p, scene_default="")
+    core("cli.run").add_run_arguments(p, scene_default="")
     p.add_argument("--out", help="output folder (renders, detections, results), as `satsplat run --out`")
     p.add_argument("--open", help="start from this .blend (poses, model and rig as saved) instead of --scene")
     p.add_argument("--blend", help="save the scene as this .blend at the end")
@@ -94,16 +153,14 @@ def prepare_scene(args, rig: bool = True) -> None:
     .blend with --open), then the output folder and detector settings on the scene."""
     import bpy
 
-    from satsplat_addon.errors import SatSplatError
-
     if len(args.rig) > 1 or len(args.radius) > 1:
-        raise SatSplatError("a Blender scene holds one rig: give one --rig and one --radius")
+        raise error_type()("a Blender scene holds one rig: give one --rig and one --radius")
     if args.open:
         bpy.ops.wm.open_mainfile(filepath=str(Path(args.open).resolve()))
     else:
         if not args.scene:
-            raise SatSplatError("give --scene (or --open a .blend)")
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+            raise error_type()("give --scene (or --open a .blend)")
+        empty_scene()
         call(bpy.ops.satsplat.import_poses, filepath=str(Path(args.scene).resolve()))
     props = bpy.context.scene.satsplat
     if args.model:

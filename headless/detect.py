@@ -7,8 +7,11 @@ Run render.py with the same arguments first for the renders to be detected too.
 """
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():

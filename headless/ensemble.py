@@ -8,8 +8,11 @@ scene has ground truth. Run render.py and detect.py with the same arguments firs
 """
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():

@@ -4,9 +4,11 @@ Without --open the scene starts empty (the model alone, e.g. to look at its poin
 """
 
 import argparse
+import sys
 from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():
@@ -24,7 +26,7 @@ def body(args):
     if args.open:
         bpy.ops.wm.open_mainfile(filepath=str(Path(args.open).resolve()))
     else:
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+        _common.empty_scene()
     _common.call(bpy.ops.satsplat.import_model, filepath=str(Path(args.model).resolve()), preview=args.points > 0,
                  preview_points=max(args.points, 1))
     print(f"model: {bpy.context.scene.satsplat.model_info}")

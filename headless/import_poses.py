@@ -1,8 +1,11 @@
 """Import poses as Blender cameras: python headless/import_poses.py POSES [--blend OUT.blend]"""
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():
@@ -15,7 +18,7 @@ def parser():
 def body(args):
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _common.empty_scene()
     _common.call(bpy.ops.satsplat.import_poses, filepath=args.poses)
     print(f"imported {len(bpy.data.collections['SatSplat Cameras'].objects)} cameras")
     _common.save_blend(args.blend)

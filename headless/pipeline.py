@@ -10,8 +10,11 @@ success, 2 on a SatSplat error (message, no traceback), 1 otherwise.
 """
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():
@@ -23,10 +26,8 @@ def parser():
 def body(args):
     import bpy
 
-    from satsplat_addon.errors import SatSplatError
-
     if not args.out:
-        raise SatSplatError("give --out (the output folder)")
+        raise _common.error_type()("give --out (the output folder)")
     _common.prepare_scene(args)
     _common.call(bpy.ops.satsplat.render_rig, device=args.device)
     _common.call(bpy.ops.satsplat.detect)

@@ -8,8 +8,11 @@ a real one into OUT/views/renders). Images already up to date are kept.
 """
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():

@@ -4,18 +4,20 @@ python headless/rig.py --poses P --method M --radius R [--radius-unit distance|w
 """
 
 import argparse
+import sys
+from pathlib import Path
 
-import _common
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():
-    from satsplat_addon.rig.rigs import METHODS, RADIUS_UNITS
-
+    rigs = _common.core("rig.rigs")
     p = argparse.ArgumentParser(prog="rig.py", description=__doc__)
     p.add_argument("--poses", required=True)
-    p.add_argument("--method", default="spherical-fibonacci", choices=METHODS)
+    p.add_argument("--method", default="spherical-fibonacci", choices=rigs.METHODS)
     p.add_argument("--radius", type=float, default=0.1)
-    p.add_argument("--radius-unit", default="distance", choices=RADIUS_UNITS)
+    p.add_argument("--radius-unit", default="distance", choices=rigs.RADIUS_UNITS)
     p.add_argument("--m", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="rig folder (COLMAP text + transforms.json + rig.json)")
@@ -26,7 +28,7 @@ def parser():
 def body(args):
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _common.empty_scene()
     _common.call(bpy.ops.satsplat.import_poses, filepath=args.poses)
     props = bpy.context.scene.satsplat
     props.rig_method, props.rig_radius, props.rig_radius_unit = args.method, args.radius, args.radius_unit

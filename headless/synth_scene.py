@@ -3,8 +3,8 @@
     python headless/synth_scene.py --out DIR [options]           (the bpy module)
     blender -b -P headless/synth_scene.py -- --out DIR [options]  (a Blender binary)
 
-The options are those of ``satsplat synth scene`` (``--help``). Exits 0 on success, 1 when the
-operator fails (the error is printed), 2 on bad arguments.
+The options are those of ``satsplat synth scene`` (``--help``). Exits 0 on success, 2 on bad
+arguments or when the operator fails (the error on stderr, no traceback).
 """
 
 from __future__ import annotations
@@ -13,21 +13,13 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-
-def script_args(argv: list[str]) -> list[str]:
-    """Blender passes its own arguments first: ours are the ones after ``--`` when it is there."""
-    return argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def operator_kwargs(args: argparse.Namespace) -> dict:
     """CLI options -> operator properties (None -> the operator's 'default' sentinel)."""
-    from satsplat_addon.cli.synth import scene_options
-
-    o = scene_options(args)
+    o = _common.core("cli.synth").scene_options(args)
     kw = {
         "out_dir": str(Path(args.out).resolve()),
         "from_scene": str(Path(args.from_scene).resolve()) if args.from_scene else "",
@@ -38,46 +30,29 @@ def operator_kwargs(args: argparse.Namespace) -> dict:
         "earth_albedo": -1.0 if o["earth_albedo"] is None else o["earth_albedo"],
     }
     if o["family"] is None and o["seed"] is not None:
-        from satsplat_addon.synth.scene_spec import DEFAULT_FAMILY
-
-        kw["family"] = DEFAULT_FAMILY
+        kw["family"] = _common.core("synth.scene_spec").DEFAULT_FAMILY
     for key in ("trajectory", "frames", "fov", "width", "height", "denoise", "threads", "sun", "stars", "noise",
                 "motion_blur", "points_per_frame", "scene_seed", "elevation_amplitude", "yaw_step", "altitude_km"):
         kw[key] = o[key]
-    from satsplat_addon.synth.labels import LabelRules
-    from satsplat_addon.synth.lighting import Lighting
-
-    rules, light = LabelRules(), Lighting()
+    rules, light = _common.core("synth.labels").LabelRules(), _common.core("synth.lighting").Lighting()
     for key, default in (("sun_azimuth", light.sun_azimuth_deg), ("sun_elevation", light.sun_elevation_deg),
                          ("min_visible", rules.min_visible_fraction), ("min_size", rules.min_size_px)):
         kw[key] = default if o[key] is None else o[key]
     return kw
 
 
-def main(argv: list[str]) -> int:
-    from satsplat_addon.cli.synth import add_scene_arguments
+def parser():
+    p = argparse.ArgumentParser(prog="synth_scene.py", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    _common.core("cli.synth").add_scene_arguments(p)
+    return p
 
-    parser = argparse.ArgumentParser(prog="synth_scene.py", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_scene_arguments(parser)
-    args = parser.parse_args(script_args(argv))
+
+def body(args):
     import bpy
 
-    import satsplat_addon
-
-    satsplat_addon.register()
-    try:
-        result = bpy.ops.satsplat.synth_scene(**operator_kwargs(args))
-    except RuntimeError as e:  # an operator that reports an error raises in background mode
-        print(f"synth_scene: error: {e}", file=sys.stderr)
-        return 1
-    finally:
-        satsplat_addon.unregister()
-    if "FINISHED" not in result:
-        print(f"synth_scene: the operator did not finish ({result})", file=sys.stderr)
-        return 1
-    return 0
+    _common.call(bpy.ops.satsplat.synth_scene, **operator_kwargs(args))
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    _common.main(parser, body)

@@ -8,12 +8,11 @@ Python does not: there use ``satsplat train``).
 """
 
 import argparse
-import os
+import sys
+from pathlib import Path
 
-import _common
-
-# see satsplat_addon/cli/__init__.py: passive OpenMP waiting keeps 2 threads fast on a shared machine
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # `blender -P` does not put the script's folder there
+import _common  # noqa: E402
 
 
 def parser():
@@ -35,7 +34,7 @@ def parser():
 def body(args):
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _common.empty_scene()
     props = bpy.context.scene.satsplat
     props.train_scene, props.train_out = args.scene, args.out
     props.train_iterations, props.train_sh_degree = args.iterations, args.sh_degree

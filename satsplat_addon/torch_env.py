@@ -93,6 +93,17 @@ def pip_install_command(target: str | os.PathLike, requirement: str = TORCH_REQU
     return cmd + list(extra) + [requirement]
 
 
+def downloads(pip_args: tuple[str, ...] = ()) -> bool:
+    """Whether a pip install with these extra arguments reaches the internet (``--no-index``: no)."""
+    return "--no-index" not in pip_args
+
+
+def offline_message(what: str) -> str:
+    """Why a download was refused while Blender's online access is off, and how to allow it."""
+    return (f"{what} needs the internet, and Blender's online access is off: allow it in Edit > Preferences > "
+            "System > Network > Allow Online Access (or start Blender with --online-mode), then try again")
+
+
 def resolve_device(name: str | None) -> str | None:
     """'auto' -> 'cuda' when torch sees a GPU, else None (the CPU); 'cpu' -> None; other names as given."""
     if name in (None, "", "cpu"):

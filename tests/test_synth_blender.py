@@ -372,4 +372,4 @@ def test_headless_script(tmp_path):
     bad = subprocess.run([sys.executable, str(script), "--", "--out", str(tmp_path / "b"), "--cad",
                           str(tmp_path / "missing.glb"), "--labels", str(tmp_path / "missing.json"), "--frames", "1"],
                          capture_output=True, text=True, env=env, timeout=300)
-    assert bad.returncode == 1 and "CAD model not found" in bad.stderr
+    assert bad.returncode == 2 and "CAD model not found" in bad.stderr

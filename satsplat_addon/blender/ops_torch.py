@@ -1,7 +1,9 @@
 """*Install torch*: ``<Blender's python> -m pip install --target <add-on folder> torch==2.13.0``.
 
 Modal in the UI (pip runs in a subprocess; the status bar shows its last line; Esc stops it),
-blocking in background mode. On success the folder goes on sys.path, so the render operators
+blocking in background mode. pip downloads (the manifest's ``network`` permission), so the
+button refuses while Blender's online access is off (``bpy.app.online_access``), saying how to
+allow it; a ``--no-index`` install from a local folder needs no network. On success the folder goes on sys.path, so the render operators
 are enabled without a restart. ``requirement``, ``target`` and ``pip_args`` are hidden
 properties for offline mirrors and tests (e.g. ``--no-index --find-links DIR``).
 """
@@ -50,10 +52,13 @@ class SATSPLAT_OT_install_torch(JobOperator, bpy.types.Operator):
     _proc = None
 
     def start(self, context) -> Job:
+        extra = tuple(shlex.split(self.pip_args))
+        if torch_env.downloads(extra) and not bpy.app.online_access:
+            raise SatSplatError(torch_env.offline_message(f"Installing {self.requirement}"))
         self._target = Path(self.target) if self.target else install_dir(create=True)
         self._target.mkdir(parents=True, exist_ok=True)
         cmd = torch_env.pip_install_command(self._target, self.requirement, preferences(context).torch_cpu_only,
-                                            extra=tuple(shlex.split(self.pip_args)))
+                                            extra=extra)
         self._lines: deque = deque(maxlen=50)
         try:
             self._proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

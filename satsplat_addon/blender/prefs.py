@@ -126,6 +126,8 @@ class SatSplatPreferences(bpy.types.AddonPreferences):
         row.operator("satsplat.install_torch", icon="IMPORT",
                      text=f"Install {torch_env.TORCH_REQUIREMENT.replace('==', ' ')}")
         box.label(text=f"into {install_dir()}")
+        if not bpy.app.online_access:
+            box.label(text="Needs online access: Preferences > System > Network > Allow Online Access", icon="INFO")
 
 
 CLASSES = (SatSplatPreferences,)
