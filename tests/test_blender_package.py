@@ -56,9 +56,18 @@ def test_build_with_blenders_tool_excludes_tests_tools_and_caches(tmp_path):
     names = zipfile.ZipFile(zip_path).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "satsplat_addon/blender/ops_render.py" in names and "satsplat_addon/pipeline/steps.py" in names
-    bad = [n for n in names if n.startswith(("tests/", "bench/", "tools/", "headless/", "constraints/", "docs/"))
+    bad = [n for n in names if n.startswith(("tests/", "bench/", "tools/", "headless/", "constraints/", "docs/",
+                                             "results/", "assets/default_scene/"))
            or "__pycache__" in n or n.endswith((".pyc", "Makefile", "pyproject.toml"))]
     assert not bad, bad
+    # what the add-on needs at run time: the shipped detector (the preferences' default) and its card
+    assert {"assets/detector/satsplat_yolo11n.onnx", "assets/detector/MODEL_CARD.md", "LICENSE"} <= set(names)
+    assert zip_path.stat().st_size < 15e6  # the detector and the code; the wheels come on top
+
+
+def test_manifest_declares_the_network_and_files_it_uses():
+    """Install torch runs pip (a download); every operator reads or writes files."""
+    assert set(MANIFEST["permissions"]) == {"files", "network"}
 
 
 def test_build_with_the_fetched_wheels_ships_them(tmp_path):

@@ -156,3 +156,13 @@ finally:
 print("install ok")
 """
     assert "install ok" in run_script(script, tmp_path).stdout
+
+
+def test_install_button_refuses_to_download_while_online_access_is_off(addon, tmp_path):
+    bpy = addon
+    if bpy.app.online_access:
+        pytest.skip("this Blender allows online access")
+    target = tmp_path / "site"
+    with pytest.raises(RuntimeError, match="Allow Online Access"):
+        bpy.ops.satsplat.install_torch(requirement="satsplat_probe==1.0", target=str(target))
+    assert not target.exists() or not any(target.iterdir())  # pip never ran
