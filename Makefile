@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml constraints/core.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c constraints/core.txt $(TORCH_PIP_ARGS) torch==2.13.0
-	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev,blender]'
 	touch $(STAMP)
 
 # Optional: detector training (ultralytics + torch 2.14.1 + torchvision 0.29.1, ~5.5 GB) in .venv-train
@@ -30,7 +30,7 @@ train-env: $(VENV)-train/.satsplat-installed
 $(VENV)-train/.satsplat-installed: pyproject.toml constraints/train.txt
 	test -x $(VENV)-train/bin/python || $(PYTHON) -m venv $(VENV)-train
 	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt torch==2.14.1 torchvision==0.29.1
-	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt -e '.[train,dev]'
+	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt -e '.[train,dev,blender]'
 	touch $@
 
 clean-venv:

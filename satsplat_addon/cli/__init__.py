@@ -3,7 +3,9 @@
 Each sub-command lives in its own module under this package with ``register(subparsers)``,
 which adds a parser whose ``func(args) -> int`` does the work by calling core functions.
 Project errors (``SatSplatError``) are printed as ``satsplat: error: ...`` without a
-traceback, exit code 2; ``SATSPLAT_DEBUG=1`` shows the traceback.
+traceback, exit code 2; ``SATSPLAT_DEBUG=1`` shows the traceback. The core installs without
+Blender (``pip install satsplat``); a command that needs Blender's ``bpy`` module (synthetic
+scenes and datasets) says how to get it in the same one-line form.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ COMMANDS: tuple[str, ...] = (
     "demo",
 )
 
+BPY_MISSING = ("`satsplat {command}` needs Blender's Python module bpy (5.0.1, Python 3.11), which is not installed: "
+               "pip install 'satsplat[blender]' (make demo and make test set it up in .venv)")
+
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
@@ -54,6 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except ModuleNotFoundError as e:
+        if e.name != "bpy" or os.environ.get("SATSPLAT_DEBUG"):
+            raise
+        print(f"satsplat: error: {BPY_MISSING.format(command=args.command)}", file=sys.stderr)
+        return 2
     except SatSplatError as e:
         if os.environ.get("SATSPLAT_DEBUG"):
             raise
