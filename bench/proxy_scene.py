@@ -4,7 +4,7 @@ Used only when the default scene (/work/data/default_scene, made with Blender by
 scenes issue) is absent: a box bus with a crinkled gold texture, two solar wings with a cell
 grid on booms, a dish on a mast and a nozzle, lit by one sun (Lambert + a faint ambient) on
 black space, 2x2 supersampled. Hard edges and textures make it closer to a real render than a
-scene rendered from Gaussians. Written in the DESIGN.md layout: images/ (RGB PNG),
+scene rendered from Gaussians. Written in the scene layout of docs/conventions.md: images/ (RGB PNG),
 sparse/0 (COLMAP text with points3D sampled on the visible surfaces, with their colours),
 transforms.json.
 

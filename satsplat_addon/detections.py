@@ -1,4 +1,4 @@
-"""Detections and ground truth for one image (DESIGN.md, "Detections and labels").
+"""Detections and ground truth for one image (docs/conventions.md, "Classes and detections").
 
 ``boxes`` (N,4) float xyxy in pixels of the original image, ``scores`` (N,), ``classes`` (N,)
 int. Ground truth is the same without scores (``scores is None``).

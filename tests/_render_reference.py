@@ -1,6 +1,6 @@
 """Independent float64 reference of INRIA's 3DGS forward pass, for the tests only.
 
-Written from INRIA's rasterizer as documented (FIELD_NOTES.md), following its structure rather
+Written from INRIA's rasterizer as documented (docs/conventions.md, "Rendering"), following its structure rather
 than the renderer's: the view and projection matrices with ``ndc2Pix`` and integer pixel
 centres, the glm-style quaternion matrix, the conic and its ``power`` formula, and per pixel the
 sequential front-to-back loop (one Gaussian after the other, in depth order, over the pixels of

@@ -1,4 +1,4 @@
-"""A tiny scene folder rendered from a synthetic Gaussian satellite (DESIGN.md's scene layout).
+"""A tiny scene folder rendered from a synthetic Gaussian satellite (the scene layout of docs/conventions.md).
 
 ``images/`` (renders of the model), ``sparse/0`` (COLMAP text), ``annotations.json`` (COCO:
 the alpha mask's box as one 'body') and ``gaussians.ply``. Shared by the pipeline and the

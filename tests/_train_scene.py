@@ -1,5 +1,5 @@
 """A tiny synthetic scene for the trainer's tests: a ground-truth Gaussian model (coloured blobs on
-a box's faces) rendered with the project renderer from an orbit, written in the DESIGN.md layout."""
+a box's faces) rendered with the project renderer from an orbit, written in the scene layout of docs/conventions.md."""
 
 from __future__ import annotations
 

@@ -10,7 +10,6 @@ import pytest
 from satsplat_addon.cameras import Camera, look_at_rotation
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
 
 
 def orbit_cameras(n=12, radius=6.0, target=(0.0, 0.0, 0.0), width=320, height=240, f=300.0,

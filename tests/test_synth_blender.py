@@ -38,7 +38,7 @@ from satsplat_addon.synth.silhouette import rasterize_triangles  # noqa: E402
 from satsplat_addon.blender.synth.renderer import BlenderSceneRenderer, make_renderer  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-# the shared data sit beside the repository checkout (../shared/data); SATSPLAT_SHARED_DATA overrides
+# the shared data (not in the repository): SATSPLAT_SHARED_DATA, by default shared/data beside the checkout
 SHARED = Path(os.environ.get("SATSPLAT_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 W, H = 96, 72
 TINY = RenderSettings(width=W, height=H, samples=2, denoise=False)

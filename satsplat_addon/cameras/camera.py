@@ -1,4 +1,4 @@
-"""The one camera type of the project (DESIGN.md, "Cameras").
+"""The one camera type of the project (docs/conventions.md, "Cameras").
 
 Pinhole intrinsics ``fx, fy, cx, cy`` in pixels, image ``width`` x ``height``, and the
 world-to-camera pose ``R, t`` in the OpenCV/COLMAP convention: x right, y down, z forward,

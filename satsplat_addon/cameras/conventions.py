@@ -11,8 +11,7 @@ Each conversion is one function with its inverse (round-trip tested):
   ``BKE_camera_params_compute_viewplane``): ``lens = fx * sensor_width / W``; the shift is in
   units of the fitted (horizontal) sensor side, so ``shift_x = (W/2 - cx) / W`` and
   ``shift_y = (cy - H/2) * ycor / W`` where ``ycor = aspect_y / aspect_x = fx / fy`` is the pixel
-  aspect ratio that represents ``fx != fy``. For landscape images, ``/ W`` is DESIGN.md's
-  ``/ max(W, H)``.
+  aspect ratio that represents ``fx != fy`` -- for portrait images too (docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The 3DGS model: raw INRIA parameters as torch tensors (DESIGN.md, "Gaussians").
+"""The 3DGS model: raw INRIA parameters as torch tensors (docs/conventions.md, "Gaussians: the PLY layout").
 
 ``GaussianModel`` holds exactly what an INRIA ``point_cloud.ply`` stores, before activation:
 

@@ -8,7 +8,8 @@ Columns: precision, recall, mAP@0.5, mAP@0.5:0.95 on the test frames, per satell
 * ``known``      a known-family design (seed 777) that the detector never saw (its training
                  designs are seeds 0..99 of that family);
 * ``unknown``    the embedded default scene (unknown family, seed 6);
-* ``sentinel-6`` the Sentinel-6 CAD orbit, when ``../shared/data`` is there. No threshold is
+* ``sentinel-6`` the Sentinel-6 CAD orbit, when its CAD model is in the data folder
+                 (``SATSPLAT_SHARED_DATA``; by default ``shared/data`` beside the checkout). No threshold is
                  ever tuned on it: it takes the parameters and the best rig chosen on the
                  unknown satellite's validation frames and is scored on all its frames.
 
@@ -18,6 +19,7 @@ full setting is one resumable command; every stage below is cached.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +36,7 @@ from .table import SatelliteTable, score_transferred, tune_and_score
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SCENE = REPO / "assets" / "default_scene"
-SHARED_DATA = REPO.parent / "shared" / "data"
+SHARED_DATA = Path(os.environ.get("SATSPLAT_SHARED_DATA", REPO.parent / "shared" / "data"))
 
 
 @dataclass(frozen=True)

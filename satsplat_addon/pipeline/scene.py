@@ -1,4 +1,4 @@
-"""A scene on disk (DESIGN.md layout) as plain data for the pipeline.
+"""A scene on disk (docs/conventions.md, "A scene on disk") as plain data for the pipeline.
 
 ```
 scene/

@@ -1,6 +1,6 @@
 """One entry point for every pose source: ``load_poses(path)``.
 
-``path`` may be a scene folder (DESIGN.md layout: ``sparse/0`` preferred, else
+``path`` may be a scene folder (docs/conventions.md, "A scene on disk": ``sparse/0`` preferred, else
 ``transforms.json``), a COLMAP model folder (text or binary), a ``transforms*.json`` file, or an
 INRIA ``cameras.json``. The format is recognised from the folder's files or the JSON's shape.
 """

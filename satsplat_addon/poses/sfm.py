@@ -1,6 +1,6 @@
 """Poses from images alone: SIFT, matching and incremental mapping with pycolmap (CPU).
 
-``run_sfm(images, out)`` writes a scene in the DESIGN.md layout that ``satsplat train`` reads:
+``run_sfm(images, out)`` writes a scene in the scene layout (docs/conventions.md) that ``satsplat train`` reads:
 ``out/images`` (the input images, copied unless ``out/images`` is the input), ``out/sparse/0``
 (COLMAP text: cameras, registered images, points3D with colours) and ``out/transforms.json``.
 pycolmap's database and raw models stay in ``out/.sfm``. The poses are in COLMAP's arbitrary

@@ -1,4 +1,4 @@
-"""The INRIA rasterizer's numbers (diff-gaussian-rasterization, FIELD_NOTES.md), in one place."""
+"""The INRIA rasterizer's numbers (diff-gaussian-rasterization; docs/conventions.md, "Rendering"), in one place."""
 
 NEAR = 0.2  # view-space depth at or below which a Gaussian is culled
 DILATION = 0.3  # added to both diagonal entries of the 2D covariance (pixels^2)

@@ -1,6 +1,6 @@
 """INRIA's per-Gaussian preprocessing: cull, project, EWA covariance, screen radius, tile rectangle.
 
-Conventions (DESIGN.md, FIELD_NOTES.md):
+Conventions (docs/conventions.md, "Cameras" and "Rendering"):
 
 * The camera is the project's (OpenCV axes, ``x_cam = R X + t``). INRIA's rasterizer puts pixel
   centres on integer coordinates, the project's camera (COLMAP) at ``i + 0.5``. Everything on the

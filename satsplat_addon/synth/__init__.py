@@ -7,7 +7,7 @@
   ``capture`` (cameras of a trajectory), ``lighting``, ``render_settings``.
 * Labels: ``silhouette`` (exact unoccluded silhouettes), ``labels`` (boxes from the index mask),
   ``frame_labels``, ``label_files`` (YOLO txt, COCO json, data.yaml), ``points`` (points3D).
-* Output: ``scene_spec``, ``scene_builder.build_scene`` (the scene layout of DESIGN.md),
+* Output: ``scene_spec``, ``scene_builder.build_scene`` (the scene layout of docs/conventions.md),
   ``dataset.build_dataset`` (a YOLO dataset, split by design), ``options`` (CLI/operator
   options -> specs). Builders take a renderer factory (``render_api``); Blender provides one.
 """

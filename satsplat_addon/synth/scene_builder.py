@@ -1,4 +1,4 @@
-"""Build a synthetic scene on disk (DESIGN.md, "A scene on disk"), resumably.
+"""Build a synthetic scene on disk (docs/conventions.md, "A scene on disk"), resumably.
 
 ::
 
