@@ -10,13 +10,23 @@ OUT    ?= out/demo
 # torch on 2 shared cores: busy-waiting OpenMP threads make 2-thread runs 5-20x slower under load.
 export OMP_WAIT_POLICY ?= PASSIVE
 
-.PHONY: demo test bench clean-venv train-env
+.PHONY: demo test test-reference bench clean-venv train-env
 
 demo: $(STAMP)
 	$(BIN)/satsplat demo --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# The tests against reference libraries (WBF vs ensemble-boxes, P/R vs ultralytics), which skip in
+# `make test`; here a skip fails. .ci/run calls it after `make test`. ~40 MB in .venv-ref.
+REF := $(VENV)-ref
+test-reference: $(STAMP) $(REF)/.satsplat-installed
+	SATSPLAT_REQUIRE_REFERENCE=1 PYTHONPATH=$(REF) $(BIN)/python -m pytest -m reference
+
+$(REF)/.satsplat-installed: constraints/reference.txt
+	$(BIN)/python -m pip install -q --no-deps --upgrade --target $(REF) -r constraints/reference.txt
+	touch $@
 
 $(STAMP): pyproject.toml constraints/core.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,4 +44,4 @@ $(VENV)-train/.satsplat-installed: pyproject.toml constraints/train.txt
 	touch $@
 
 clean-venv:
-	rm -rf $(VENV) $(VENV)-train
+	rm -rf $(VENV) $(VENV)-train $(VENV)-ref

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,17 @@ import pytest
 from satsplat_addon.cameras import Camera, look_at_rotation
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under ``make test-reference`` (SATSPLAT_REQUIRE_REFERENCE=1) a reference test that skips fails:
+    the references are installed there, so a skip means the check did not run."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and os.environ.get("SATSPLAT_REQUIRE_REFERENCE") and item.get_closest_marker("reference"):
+        report.outcome = "failed"
+        report.longrepr = f"reference test skipped under make test-reference: {report.longrepr}"
 
 
 def orbit_cameras(n=12, radius=6.0, target=(0.0, 0.0, 0.0), width=320, height=240, f=300.0,

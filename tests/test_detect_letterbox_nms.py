@@ -115,13 +115,23 @@ def test_batched_nms_is_per_class_and_sorted_by_score():
         assert keep.tolist() == nms(offset, scores, 0.6).tolist()
 
 
-def test_nms_matches_torchvision_when_available():
-    torchvision = pytest.importorskip("torchvision", reason="torchvision is only in the training env")
-    import torch
-
-    rng = np.random.default_rng(9)
-    for _ in range(20):
-        n = int(rng.integers(1, 200))
-        boxes, scores = _random_boxes(rng, n), rng.random(n)
-        ref = torchvision.ops.nms(torch.from_numpy(boxes), torch.from_numpy(scores), 0.5).numpy()
-        assert nms(boxes, scores, 0.5).tolist() == ref.tolist()
+def test_nms_edge_cases_vs_brute_force():
+    """What torchvision.ops.nms defines (it cannot load beside the CPU torch 2.13 here, so the
+    float64 brute force stands in): IoU exactly at the threshold is kept (suppress only above it),
+    equal scores keep input order, zero-area and identical boxes, empty input."""
+    # IoU([0,0,2,1], [0,0,1,1]) = 1/2 exactly, IoU([0,0,4,1], [0,0,1,1]) = 1/4 exactly
+    boxes = np.array([[0, 0, 2, 1], [0, 0, 1, 1], [0, 0, 4, 1], [5, 5, 5, 9], [5, 5, 5, 9], [0, 0, 2, 1.0]])
+    scores = np.array([0.9, 0.8, 0.8, 0.5, 0.5, 0.9])
+    for thr in (0.25, 0.5, 0.49, 0.0):
+        assert nms(boxes, scores, thr).tolist() == _nms_ref(boxes, scores, thr), thr
+    assert nms(boxes, scores, 0.5).tolist() == [0, 1, 2, 3, 4]  # the duplicate of box 0 goes; IoU 0.5 stays
+    assert nms(boxes, scores, 0.49).tolist() == [0, 2, 3, 4]
+    assert nms(np.zeros((0, 4)), np.zeros(0), 0.5).tolist() == []
+    rng = np.random.default_rng(11)
+    for _ in range(20):  # many ties: scores on a coarse grid, boxes on an integer grid
+        n = int(rng.integers(1, 60))
+        xy = rng.integers(0, 20, size=(n, 2)).astype(float)
+        b = np.concatenate([xy, xy + rng.integers(1, 8, size=(n, 2))], 1)
+        sc = rng.integers(0, 4, size=n) / 4.0
+        for thr in (0.2, 0.5):
+            assert nms(b, sc, thr).tolist() == _nms_ref(b, sc, thr)

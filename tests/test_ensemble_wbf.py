@@ -90,10 +90,11 @@ def _reference():
     return mod.weighted_boxes_fusion
 
 
+@pytest.mark.reference
 def test_matches_ensemble_boxes_reference():
     ref = _reference()
     if ref is None:
-        pytest.skip("ensemble-boxes is not installed (optional reference: pip install --no-deps ensemble-boxes==1.0.9)")
+        pytest.skip("ensemble-boxes is not installed: make test-reference installs it")
     for seed in range(40):
         _compare(ref, np.random.default_rng(seed))
 

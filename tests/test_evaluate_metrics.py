@@ -198,8 +198,9 @@ def test_prediction_without_ground_truth_image_is_an_error():
         evaluate_detections({"b": Detections.empty()}, {"a": Detections.empty(with_scores=False)})
 
 
+@pytest.mark.reference
 def test_precision_recall_match_ultralytics_ap_per_class():
-    metrics = pytest.importorskip("ultralytics.utils.metrics", reason="ultralytics is only in the training env")
+    metrics = pytest.importorskip("ultralytics.utils.metrics", reason="make test-reference installs ultralytics")
     from satsplat_addon.evaluate import match_all
 
     for seed in range(3):
