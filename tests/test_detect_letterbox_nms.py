@@ -119,13 +119,13 @@ def test_nms_edge_cases_vs_brute_force():
     """What torchvision.ops.nms defines (it cannot load beside the CPU torch 2.13 here, so the
     float64 brute force stands in): IoU exactly at the threshold is kept (suppress only above it),
     equal scores keep input order, zero-area and identical boxes, empty input."""
-    # IoU([0,0,2,1], [0,0,1,1]) = 1/2 exactly, IoU([0,0,4,1], [0,0,1,1]) = 1/4 exactly
+    # IoU of box 0 with box 1 and with box 2 is 1/2 exactly; boxes 3, 4 have zero area (IoU 0)
     boxes = np.array([[0, 0, 2, 1], [0, 0, 1, 1], [0, 0, 4, 1], [5, 5, 5, 9], [5, 5, 5, 9], [0, 0, 2, 1.0]])
     scores = np.array([0.9, 0.8, 0.8, 0.5, 0.5, 0.9])
     for thr in (0.25, 0.5, 0.49, 0.0):
         assert nms(boxes, scores, thr).tolist() == _nms_ref(boxes, scores, thr), thr
     assert nms(boxes, scores, 0.5).tolist() == [0, 1, 2, 3, 4]  # the duplicate of box 0 goes; IoU 0.5 stays
-    assert nms(boxes, scores, 0.49).tolist() == [0, 2, 3, 4]
+    assert nms(boxes, scores, 0.49).tolist() == [0, 3, 4]
     assert nms(np.zeros((0, 4)), np.zeros(0), 0.5).tolist() == []
     rng = np.random.default_rng(11)
     for _ in range(20):  # many ties: scores on a coarse grid, boxes on an integer grid
