@@ -20,13 +20,12 @@ from ..detections import Detections
 from ..errors import SatSplatError
 from ..io.atomic import read_json, write_json
 from ..io.cache import Manifest, file_digest, fingerprint
-from ..io.images import write_image
+from ..io.images import IMAGE_EXTENSIONS, list_images, write_image  # noqa: F401 (re-exported)
 from ..io.progress import ProgressCallback, track
 from ..labels.yolo import write_yolo
 from .detector import DEFAULT_BATCH, Detector, read_rgb8
 from .draw import draw_detections
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 RESULT_VERSION = "satsplat-detect/1"
 
 
@@ -36,22 +35,6 @@ class FolderRun:
     detected: int
     skipped: int
     out_dir: Path
-
-
-def list_images(folder: str | os.PathLike) -> list[Path]:
-    """Image files directly inside ``folder``, sorted by name; two files may not share a stem."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise SatSplatError("image folder not found", folder)
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS)
-    if not files:
-        raise SatSplatError(f"no images ({', '.join(IMAGE_EXTENSIONS)}) in this folder", folder)
-    stems: dict[str, Path] = {}
-    for p in files:
-        if p.stem in stems:
-            raise SatSplatError(f"{stems[p.stem].name} and {p.name} share a name; outputs would collide", folder)
-        stems[p.stem] = p
-    return files
 
 
 def result_record(image_name: str, width: int, height: int, detector: Detector, dets: Detections) -> dict:

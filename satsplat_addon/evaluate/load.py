@@ -94,7 +94,7 @@ def _records(folder: Path, files: list[Path]) -> Source:
 def _image_sizes(folder: str | os.PathLike) -> dict[str, tuple[int, int]]:
     import cv2
 
-    from ..detect.folder import list_images
+    from ..io.images import list_images
 
     sizes = {}
     for p in list_images(folder):

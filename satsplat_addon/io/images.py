@@ -1,4 +1,4 @@
-"""Image files: PNG/JPEG read and atomic write through OpenCV; RGB float <-> uint8."""
+"""Image files: which files are images, PNG/JPEG read and atomic write through OpenCV; RGB float <-> uint8."""
 
 from __future__ import annotations
 
@@ -9,6 +9,45 @@ import numpy as np
 
 from ..errors import SatSplatError
 from .atomic import write_bytes
+
+#: What the project reads as an image (OpenCV reads them all), compared case-insensitively.
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+
+
+def is_image(path: str | os.PathLike) -> bool:
+    return Path(path).suffix.lower() in IMAGE_EXTENSIONS
+
+
+def list_images(folder: str | os.PathLike, minimum: int = 1, what: str = "this") -> list[Path]:
+    """Image files directly inside ``folder``, sorted by name; two files may not share a stem.
+
+    Fewer than ``minimum`` is an error (``what`` names what needs them, e.g. "structure from motion").
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SatSplatError("image folder not found", folder)
+    files = sorted(p for p in folder.iterdir() if p.is_file() and is_image(p))
+    if len(files) < max(minimum, 1):
+        if minimum <= 1:
+            raise SatSplatError(f"no images ({', '.join(IMAGE_EXTENSIONS)}) in this folder", folder)
+        raise SatSplatError(f"{what} needs at least {minimum} images, found {len(files)}", folder)
+    stems: dict[str, Path] = {}
+    for p in files:
+        if p.stem in stems:
+            raise SatSplatError(f"{stems[p.stem].name} and {p.name} share a name; outputs would collide", folder)
+        stems[p.stem] = p
+    return files
+
+
+def image_with_stem(path: str | os.PathLike) -> Path | None:
+    """The existing file ``path`` + one of the image extensions (lower or upper case), or None."""
+    path = Path(path)
+    for ext in IMAGE_EXTENSIONS:
+        for e in (ext, ext.upper()):
+            candidate = path.with_name(path.name + e)
+            if candidate.is_file():
+                return candidate
+    return None
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:

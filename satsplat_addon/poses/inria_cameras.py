@@ -14,6 +14,7 @@ import numpy as np
 from ..cameras import Camera, as_rotation
 from ..errors import SatSplatError
 from ..io.atomic import read_json
+from ..io.images import image_with_stem
 from .types import PoseSet
 
 
@@ -21,10 +22,8 @@ def _with_extension(name: str, image_dir) -> str:
     """INRIA stores image names without extension; find the file's real name when we can."""
     if image_dir is None or Path(name).suffix:
         return name
-    for ext in (".png", ".jpg", ".jpeg", ".JPG", ".PNG"):
-        if (Path(image_dir) / (name + ext)).exists():
-            return name + ext
-    return name
+    found = image_with_stem(Path(image_dir) / name)
+    return found.name if found else name
 
 
 def read_inria_cameras(path: str | Path, image_dir: str | Path | None = None) -> PoseSet:

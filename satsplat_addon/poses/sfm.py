@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SatSplatError
+from ..io.images import list_images
 from ..io.progress import ProgressCallback
 from .types import PoseSet
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MATCHERS = ("sequential", "exhaustive")
 
 
@@ -48,15 +48,6 @@ def _pycolmap():
     return pycolmap
 
 
-def list_images(folder: Path) -> list[str]:
-    if not folder.is_dir():
-        raise SatSplatError("image folder not found", folder)
-    names = sorted(p.name for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
-    if len(names) < 3:
-        raise SatSplatError(f"structure from motion needs at least 3 images, found {len(names)}", folder)
-    return names
-
-
 def run_sfm(images: str | Path, out: str | Path, matcher: str = "sequential", camera_model: str = "PINHOLE",
             overlap: int = 12, max_image_size: int = 3200, max_features: int = 8192, peak_threshold: float = 0.002,
             threads: int = -1, seed: int = 0, progress: ProgressCallback | None = None) -> SfmResult:
@@ -65,7 +56,7 @@ def run_sfm(images: str | Path, out: str | Path, matcher: str = "sequential", ca
     if matcher not in MATCHERS:
         raise SatSplatError(f"unknown matcher {matcher!r} (one of {', '.join(MATCHERS)})")
     images, out = Path(images), Path(out)
-    names = list_images(images)
+    names = [p.name for p in list_images(images, minimum=3, what="structure from motion")]
     work = out / ".sfm"
     if work.exists():
         shutil.rmtree(work)

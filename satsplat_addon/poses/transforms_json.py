@@ -18,6 +18,7 @@ import numpy as np
 from ..cameras import Camera, camera_from_opengl_c2w, opengl_c2w
 from ..errors import SatSplatError
 from ..io.atomic import read_json, write_json
+from ..io.images import image_with_stem
 from .types import PoseSet, warn_distortion
 
 INTRINSIC_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", "camera_angle_y")
@@ -36,9 +37,7 @@ def _image_size(path: Path) -> tuple[int, int]:
 def _resolve_image(base: Path, file_path: str) -> Path:
     p = (base / file_path).resolve() if not Path(file_path).is_absolute() else Path(file_path)
     if p.suffix == "" and not p.exists():  # original NeRF synthetic: "./train/r_0" means r_0.png
-        for ext in (".png", ".jpg", ".jpeg", ".exr"):
-            if p.with_suffix(ext).exists():
-                return p.with_suffix(ext)
+        return image_with_stem(p) or p
     return p
 
 
