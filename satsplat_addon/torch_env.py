@@ -14,6 +14,8 @@ import site
 import sys
 from pathlib import Path
 
+from .errors import SatSplatError
+
 #: The torch the project is tested with (constraints/core.txt), installed by the add-on's button.
 TORCH_REQUIREMENT = "torch==2.13.0"
 CPU_INDEX_URL = "https://download.pytorch.org/whl/cpu"
@@ -105,11 +107,27 @@ def offline_message(what: str) -> str:
 
 
 def resolve_device(name: str | None) -> str | None:
-    """'auto' -> 'cuda' when torch sees a GPU, else None (the CPU); 'cpu' -> None; other names as given."""
+    """The project's one device resolver (CLI, operators, trainer).
+
+    'auto' -> 'cuda' when torch sees a GPU, else None; 'cpu' (or None, '') -> None: the CPU, where
+    the renderer keeps the tensors as read. 'cuda' / 'cuda:N' -> itself, or a SatSplatError when
+    torch sees no CUDA GPU; any other name is a SatSplatError.
+    """
     if name in (None, "", "cpu"):
         return None
-    if name == "auto":
-        import torch
+    if name != "auto" and name != "cuda" and not str(name).startswith("cuda:"):
+        raise SatSplatError(f"unknown device {name!r} (auto, cpu or cuda)")
+    import torch
 
+    if name == "auto":
         return "cuda" if torch.cuda.is_available() else None
+    if not torch.cuda.is_available():
+        raise SatSplatError(f"device {name!r} requested but torch sees no CUDA GPU (use cpu or auto)")
     return name
+
+
+def torch_device(name: str | None):
+    """:func:`resolve_device` as a ``torch.device`` (the CPU for None)."""
+    import torch
+
+    return torch.device(resolve_device(name) or "cpu")

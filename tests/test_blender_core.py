@@ -122,8 +122,16 @@ def test_pip_command_and_the_pinned_torch():
     pins = dict(line.split("==") for line in (REPO / "constraints" / "core.txt").read_text().split()
                 if "==" in line)
     assert torch_env.TORCH_REQUIREMENT == f"torch=={pins['torch']}"
-    assert torch_env.resolve_device("cpu") is None and torch_env.resolve_device("cuda") == "cuda"
+    assert torch_env.resolve_device("cpu") is None and torch_env.resolve_device(None) is None
     assert torch_env.resolve_device("auto") == ("cuda" if torch.cuda.is_available() else None)
+    assert torch_env.torch_device("auto") == torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if torch.cuda.is_available():
+        assert torch_env.resolve_device("cuda:0") == "cuda:0"
+    else:
+        with pytest.raises(SatSplatError, match="no CUDA GPU"):
+            torch_env.resolve_device("cuda")
+    with pytest.raises(SatSplatError, match="unknown device 'gpu'"):
+        torch_env.torch_device("gpu")
 
 
 def test_torch_free_modules_import_without_torch(tmp_path):

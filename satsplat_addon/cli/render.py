@@ -34,18 +34,6 @@ def parse_background(text: str) -> tuple[float, float, float]:
     return values
 
 
-def pick_device(name: str):
-    import torch
-
-    from ..errors import SatSplatError
-
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise SatSplatError("--device cuda: torch sees no CUDA GPU (use --device cpu or auto)")
-    return torch.device(name)
-
-
 def run(args) -> int:
     import torch
 
@@ -54,9 +42,10 @@ def run(args) -> int:
     from ..io.cache import file_digest
     from ..poses import load_poses
     from ..render.rig_render import render_rig
+    from ..torch_env import torch_device
 
     background = parse_background(args.background)
-    device = pick_device(args.device)
+    device = torch_device(args.device)
     if args.threads is not None:
         if args.threads < 1:
             raise SatSplatError(f"--threads must be at least 1 (got {args.threads})")

@@ -36,6 +36,7 @@ from ..gaussians import GaussianModel, write_ply
 from ..io.atomic import write_json
 from ..io.progress import Cancelled, ProgressCallback
 from ..render import render
+from ..torch_env import torch_device
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig
 from .data import SceneData, View, load_scene
@@ -44,16 +45,6 @@ from .evaluate import EvalResult, LpipsStatus, evaluate, lpips_status
 from .init import initial_gaussians
 from .losses import l1_loss, photometric_loss
 from .optim import Trainable, active_sh_degree
-
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise SatSplatError("device 'cuda' requested but torch sees no CUDA device (use --device cpu or auto)")
-    if name not in ("cpu", "cuda"):
-        raise SatSplatError(f"unknown device {name!r} (cpu, cuda or auto)")
-    return torch.device(name)
 
 
 def default_paths(out_ply: str | os.PathLike) -> tuple[Path, Path]:
@@ -269,7 +260,7 @@ def train(scene, out_ply: str | os.PathLike | None, cfg: TrainConfig | None = No
         if cfg is None:
             cfg = TrainConfig.from_json(state["config"])
     cfg = cfg if cfg is not None else TrainConfig()
-    device = resolve_device(cfg.device)
+    device = torch_device(cfg.device)
     threads_before = torch.get_num_threads()
     if cfg.threads and device.type == "cpu":
         torch.set_num_threads(cfg.threads)
