@@ -14,7 +14,7 @@ from satsplat_addon.errors import SatSplatError
 from satsplat_addon.gaussians import read_ply
 from satsplat_addon.io.images import write_image
 from satsplat_addon.io.progress import Cancelled
-from satsplat_addon.train import TrainConfig, load_scene, train
+from satsplat_addon.train import TrainConfig, load_scene_data, train
 
 # a test-sized schedule (the defaults are for 84 views at 320x240)
 TINY = dict(threads=1, coarse_iterations=0, densify_from=20, densify_until=100, densify_every=20, sh_degree=0,
@@ -66,7 +66,7 @@ def test_void_penalty_keeps_black_space_empty(scene_without_points):
 def test_random_background_with_an_alpha_channel(tmp_path):
     """RGBA images: INRIA's random background (ground truth composited with its alpha) also empties the void."""
     folder = make_scene(tmp_path / "rgba", with_points=False, with_alpha=True)[0]
-    data = load_scene(folder)
+    data = load_scene_data(folder)
     assert data.train[0].alpha is not None
     cfg = dict(TINY, random_init_points=2000, void_alpha_weight=0.0)
     black = train(folder, None, TrainConfig(iterations=150, **cfg), data=data).final
@@ -112,7 +112,7 @@ def test_cli_trains_a_scene_folder_end_to_end(scene, tmp_path, capsys):
 def test_transforms_json_source_and_random_init_without_points(tmp_path):
     folder, _ = make_scene(tmp_path / "s", views=9, with_points=False)
     shutil.rmtree(folder / "sparse")
-    data = load_scene(folder / "transforms.json")
+    data = load_scene_data(folder / "transforms.json")
     assert data.poses.points_xyz is None or len(data.poses.points_xyz) == 0
     res = train(folder / "transforms.json", None, TrainConfig(iterations=20, random_init_points=500, **TINY))
     assert "random points" in res.log["init"]
@@ -124,29 +124,29 @@ def test_bad_input_is_refused_with_a_project_error(tmp_path, scene):
     shutil.copytree(scene, s1)
     shutil.rmtree(s1 / "images")
     with pytest.raises(SatSplatError, match="no image folder"):
-        load_scene(s1)
+        load_scene_data(s1)
     # one image missing
     s2 = tmp_path / "missing"
     shutil.copytree(scene, s2)
     (s2 / "images" / "frame_00003.png").unlink()
     with pytest.raises(SatSplatError, match="frame_00003.png.*not found|not found.*frame_00003"):
-        load_scene(s2)
+        load_scene_data(s2)
     # an image of the wrong size
     s3 = tmp_path / "size"
     shutil.copytree(scene, s3)
     write_image(s3 / "images" / "frame_00002.png", np.zeros((20, 30, 3)))
     with pytest.raises(SatSplatError, match="30x20 but its camera"):
-        load_scene(s3)
+        load_scene_data(s3)
     # no cameras at all
     (tmp_path / "empty").mkdir()
     with pytest.raises(SatSplatError, match="no poses found"):
-        load_scene(tmp_path / "empty")
+        load_scene_data(tmp_path / "empty")
     s4 = tmp_path / "nocams"
     shutil.copytree(scene, s4)
     lines = (s4 / "sparse" / "0" / "images.txt").read_text().splitlines()
     (s4 / "sparse" / "0" / "images.txt").write_text("\n".join(line for line in lines if line.startswith("#")) + "\n")
     with pytest.raises(SatSplatError, match="no registered images|no posed cameras"):
-        load_scene(s4)
+        load_scene_data(s4)
     # CLI: the error is printed, exit 2
     assert cli_main(["train", "--scene", str(s1), "--out", str(tmp_path / "x.ply")]) == 2
     (tmp_path / "typo.json").write_text(json.dumps({"iterationz": 5}))

@@ -157,7 +157,7 @@ def _load_image(path: Path, cam: Camera, cfg_threshold: float, erode: int, devic
     return t, torch.from_numpy(void).to(device), a
 
 
-def load_scene(path, image_dir=None, test_every: int = 8, void_threshold: float = 0.5 / 255, void_erode: int = 1,
+def load_scene_data(path, image_dir=None, test_every: int = 8, void_threshold: float = 0.5 / 255, void_erode: int = 1,
                device="cpu", resolution_scale: float = 1.0) -> SceneData:
     """Load a scene for training (module docstring). ``test_every`` = N holds out idx % N == 0."""
     poses = path if isinstance(path, PoseSet) else load_poses(path)

@@ -39,9 +39,9 @@ from ..render import render
 from ..torch_env import torch_device
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig
-from .data import SceneData, View, load_scene
+from .data import SceneData, View, load_scene_data
 from .densify import DensifyStats, densify_and_prune, reset_opacity
-from .evaluate import EvalResult, LpipsStatus, evaluate, lpips_status
+from .quality import ImageQuality, LpipsStatus, evaluate, lpips_status
 from .init import initial_gaussians
 from .losses import l1_loss, photometric_loss
 from .optim import Trainable, active_sh_degree
@@ -54,13 +54,13 @@ def default_paths(out_ply: str | os.PathLike) -> tuple[Path, Path]:
 
 
 @dataclass
-class TrainResult:
+class GaussianTrainResult:
     model: GaussianModel
     steps: int
     train_s: float  # wall time in training steps (evaluations excluded)
     cpu_s: float  # CPU time of the process in training steps, all threads (steadier on a shared machine)
     wall_s: float  # total wall time, evaluations included, over all sessions of a resumed run
-    final: EvalResult | None
+    final: ImageQuality | None
     log: dict
     ply_path: Path | None
     log_path: Path | None
@@ -173,7 +173,7 @@ class Trainer:
             return self.data.test, "test"
         return self.data.train, "train"
 
-    def evaluate(self, lpips: LpipsStatus | None = None, save_dir=None) -> EvalResult:
+    def evaluate(self, lpips: LpipsStatus | None = None, save_dir=None) -> ImageQuality:
         views, _ = self.eval_views()
         return evaluate(self.tr.detached(), views, self.cfg.background, lpips=lpips, save_dir=save_dir,
                         block_size=self.cfg.block_size)
@@ -239,14 +239,14 @@ def train(scene, out_ply: str | os.PathLike | None, cfg: TrainConfig | None = No
           resume: bool = False, checkpoint_path: str | os.PathLike | None = None,
           log_path: str | os.PathLike | None = None, progress: ProgressCallback | None = None,
           progress_disable: bool | None = None, data: SceneData | None = None,
-          on_eval=None, eval_dir: str | os.PathLike | None = None) -> TrainResult:
+          on_eval=None, eval_dir: str | os.PathLike | None = None) -> GaussianTrainResult:
     """Train a 3DGS model of ``scene`` (a scene folder, COLMAP model or transforms.json) and write
     it to ``out_ply`` (None: write nothing but the checkpoint and log, if paths are given).
 
     ``resume``: continue from the checkpoint, with its configuration when ``cfg`` is None (else
     ``cfg``, e.g. :func:`resume_config` with a few changes such as more iterations).
     ``progress(done, total)`` returning False stops after a checkpoint (``Cancelled``).
-    ``on_eval(step, train_s, EvalResult)`` is called at each evaluation.
+    ``on_eval(step, train_s, ImageQuality)`` is called at each evaluation.
     ``eval_dir``: write the final held-out renders there.
     """
     ckpt_default, log_default = default_paths(out_ply) if out_ply is not None else (None, None)
@@ -266,7 +266,7 @@ def train(scene, out_ply: str | os.PathLike | None, cfg: TrainConfig | None = No
         torch.set_num_threads(cfg.threads)
     try:
         if data is None:
-            data = load_scene(scene, image_dir, cfg.test_every, cfg.void_threshold, cfg.void_erode, device,
+            data = load_scene_data(scene, image_dir, cfg.test_every, cfg.void_threshold, cfg.void_erode, device,
                               cfg.resolution_scale)
         lp = lpips_status(cfg.lpips_weights or None, device)
         trainer = Trainer(data, cfg, device)
@@ -281,14 +281,14 @@ def train(scene, out_ply: str | os.PathLike | None, cfg: TrainConfig | None = No
 
 
 def _run(trainer: Trainer, cfg: TrainConfig, lp: LpipsStatus, out_ply, ckpt: Path | None, logp: Path | None,
-         progress, progress_disable, on_eval, eval_dir) -> TrainResult:
+         progress, progress_disable, on_eval, eval_dir) -> GaussianTrainResult:
     session_start = time.perf_counter()
     wall_base = trainer.wall_s
 
     def wall() -> float:
         return wall_base + time.perf_counter() - session_start
 
-    def record_eval(final: bool = False) -> EvalResult:
+    def record_eval(final: bool = False) -> ImageQuality:
         res = trainer.evaluate(lp, save_dir=eval_dir if final else None)
         entry = {"step": trainer.step, "train_s": trainer.train_s, "cpu_s": trainer.cpu_s, "wall_s": wall(),
                  "n_gaussians": len(trainer.tr),
@@ -303,7 +303,7 @@ def _run(trainer: Trainer, cfg: TrainConfig, lp: LpipsStatus, out_ply, ckpt: Pat
             trainer.wall_s = wall()
             save_checkpoint(ckpt, trainer.state_dict())
 
-    def write_log(final: EvalResult | None = None):
+    def write_log(final: ImageQuality | None = None):
         if logp is not None:
             trainer.log.update(steps=trainer.step, train_s=trainer.train_s, cpu_s=trainer.cpu_s, wall_s=wall())
             if final is not None:
@@ -345,5 +345,5 @@ def _run(trainer: Trainer, cfg: TrainConfig, lp: LpipsStatus, out_ply, ckpt: Pat
     ply = None
     if out_ply is not None:
         ply = write_ply(out_ply, model.to(device="cpu"))
-    return TrainResult(model, trainer.step, trainer.train_s, trainer.cpu_s, wall(), final, trainer.log, ply, logp,
+    return GaussianTrainResult(model, trainer.step, trainer.train_s, trainer.cpu_s, wall(), final, trainer.log, ply, logp,
                        ckpt)

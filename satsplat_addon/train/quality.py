@@ -1,5 +1,6 @@
-"""Held-out evaluation: SSIM, PSNR (per image, then averaged, as INRIA's ``metrics.py``), LPIPS
-when a network is available locally, and how black the void stays.
+"""Held-out image quality of a 3DGS model (detection metrics live in :mod:`satsplat_addon.evaluate`):
+SSIM, PSNR (per image, then averaged, as INRIA's ``metrics.py``), LPIPS when a network is
+available locally, and how black the void stays.
 
 LPIPS needs ImageNet backbone weights, which cannot be downloaded here. It is computed only from
 (a) an LPIPS model file the user gives (``lpips_weights``: TorchScript ``.pt`` or
@@ -77,7 +78,7 @@ def _wrap(net):
 
 
 @dataclass
-class EvalResult:
+class ImageQuality:
     psnr: float
     ssim: float
     lpips: float | None
@@ -105,7 +106,7 @@ def render_views(model: GaussianModel, views: list[View], background=(0.0, 0.0, 
 
 def evaluate(model: GaussianModel, views: list[View], background=(0.0, 0.0, 0.0), sh_degree=None,
              lpips: LpipsStatus | None = None, save_dir: str | os.PathLike | None = None,
-             block_size: int = 8) -> EvalResult:
+             block_size: int = 8) -> ImageQuality:
     """Metrics of ``model`` on ``views`` (module docstring); ``save_dir`` also writes the renders."""
     if not views:
         raise SatSplatError("no held-out views to evaluate (test_every is 0 or the scene is too small)")
@@ -126,7 +127,7 @@ def evaluate(model: GaussianModel, views: list[View], background=(0.0, 0.0, 0.0)
             write_image(Path(save_dir) / v.camera.name, rgb.cpu().numpy())
     va = torch.cat(void_alpha) if void_alpha else torch.zeros(1, dtype=torch.float64)
     vr = torch.cat(void_rgb) if void_rgb else torch.zeros(1, dtype=torch.float64)
-    return EvalResult(
+    return ImageQuality(
         psnr=float(np.mean([r["psnr"] for r in rows])), ssim=float(np.mean([r["ssim"] for r in rows])),
         lpips=float(np.mean([r["lpips"] for r in rows])) if lpips.available else None, lpips_note=lpips.reason,
         void_alpha=float(va.mean()), void_rgb_mean=float(vr.mean()),

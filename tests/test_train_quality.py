@@ -9,12 +9,12 @@ import torch
 from _train_scene import ground_truth, make_scene
 from satsplat_addon.errors import SatSplatError
 from satsplat_addon.render import render
-from satsplat_addon.train import evaluate, load_scene, lpips_status
+from satsplat_addon.train import evaluate, load_scene_data, lpips_status
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    return load_scene(make_scene(tmp_path_factory.mktemp("eval_scene"), views=9)[0])
+    return load_scene_data(make_scene(tmp_path_factory.mktemp("eval_scene"), views=9)[0])
 
 
 def test_metrics_are_per_view_means_and_the_ground_truth_scores_perfectly(data):
