@@ -13,7 +13,7 @@ from satsplat_addon.detections import CLASSES, Detections
 from satsplat_addon.errors import SatSplatError
 from satsplat_addon.labels import (canonical_class_id, class_id_map, parse_yolo, read_coco_gt, read_coco_results,
                                    read_yolo, write_coco_gt, write_coco_results, write_yolo)
-from satsplat_addon.labels.coco import ImageRecord
+from satsplat_addon.labels.coco import ImageRecord, coco_gt_dict
 
 
 def test_yolo_formula_and_round_trip(tmp_path):
@@ -95,3 +95,14 @@ def test_coco_other_names_keep_their_order_and_errors(tmp_path):
     (tmp_path / "g.json").write_text("{")
     with pytest.raises(SatSplatError, match="not valid JSON"):
         read_coco_gt(tmp_path / "g.json")
+
+
+def test_coco_areas_given_per_box_and_checked(tmp_path):
+    dets = Detections([[10, 20, 50, 80], [0, 0, 5, 5]], [0, 3])
+    data = coco_gt_dict([ImageRecord("a.png", 320, 240, dets, areas=[700, 12])])
+    assert [a["area"] for a in data["annotations"]] == [700.0, 12.0]
+    assert [a["area"] for a in coco_gt_dict([ImageRecord("a.png", 320, 240, dets)])["annotations"]] == [2400.0, 25.0]
+    with pytest.raises(SatSplatError, match="1 areas for 2 boxes"):
+        coco_gt_dict([ImageRecord("a.png", 320, 240, dets, areas=[700])])
+    with pytest.raises(SatSplatError, match="class id 3 has no name"):
+        coco_gt_dict([ImageRecord("a.png", 320, 240, dets)], names=("a", "b"))

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from typing import Mapping, Sequence
 
-from ..detections import CLASS_ID
+import numpy as np
+
+from ..detections import CLASS_ID, CLASSES, Detections
 
 _ALIASES = {
     "solar": "solar_panel", "solarpanel": "solar_panel", "solar_panels": "solar_panel", "panel": "solar_panel",
@@ -38,3 +40,12 @@ def class_id_map(names: Mapping[int, str] | Sequence[str]) -> dict[int, int] | N
     if len(set(mapping.values())) != len(mapping):
         return None
     return mapping
+
+
+def class_counts(dets_list: Sequence[Detections], names: Sequence[str] = CLASSES) -> dict[str, int]:
+    """How many boxes of each class ``dets_list`` holds, by name."""
+    counts = np.zeros(len(names), dtype=np.int64)
+    for d in dets_list:
+        if len(d):
+            counts += np.bincount(d.classes, minlength=len(names))[: len(names)]
+    return {n: int(c) for n, c in zip(names, counts)}

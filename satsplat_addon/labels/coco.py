@@ -29,6 +29,7 @@ class ImageRecord:
     width: int
     height: int
     detections: Detections
+    areas: Sequence[float] | None = None  # COCO "area" per box (e.g. instance mask pixels); default the box area
 
 
 @dataclass(frozen=True)
@@ -49,11 +50,14 @@ def coco_gt_dict(images: Sequence[ImageRecord], names: Sequence[str] = CLASSES) 
     for image_id, rec in enumerate(images, 1):
         out_images.append({"id": image_id, "file_name": rec.file_name, "width": int(rec.width), "height": int(rec.height)})
         xywh = _xyxy_to_xywh(rec.detections.boxes)
-        for box, cls in zip(xywh, rec.detections.classes):
+        if rec.areas is not None and len(rec.areas) != len(xywh):
+            raise SatSplatError(f"{rec.file_name}: {len(rec.areas)} areas for {len(xywh)} boxes")
+        for k, (box, cls) in enumerate(zip(xywh, rec.detections.classes)):
             if not 0 <= cls < len(names):
                 raise SatSplatError(f"{rec.file_name}: class id {cls} has no name (names: {list(names)})")
+            area = float(rec.areas[k]) if rec.areas is not None else float(box[2] * box[3])
             annotations.append({"id": len(annotations) + 1, "image_id": image_id, "category_id": int(cls) + 1,
-                                "bbox": [float(v) for v in box], "area": float(box[2] * box[3]), "iscrowd": 0})
+                                "bbox": [float(v) for v in box], "area": area, "iscrowd": 0})
     categories = [{"id": i + 1, "name": str(n)} for i, n in enumerate(names)]
     return {"images": out_images, "annotations": annotations, "categories": categories}
 

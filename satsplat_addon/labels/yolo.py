@@ -2,16 +2,18 @@
 
 Predictions carry a sixth column, the score. An empty file means "no objects". Boxes are
 converted to/from the project's pixel xyxy ``Detections`` with the image width and height.
+Also the ultralytics dataset file (``data.yaml``) that points at such labels.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
-from ..detections import Detections
+from ..detections import CLASSES, Detections
 from ..errors import SatSplatError
 from ..io.atomic import write_text
 
@@ -87,3 +89,18 @@ def write_yolo(path: str | os.PathLike, dets: Detections, width: float, height: 
                with_scores: bool | None = None) -> Path:
     """Write ``dets`` as a YOLO txt file atomically."""
     return write_text(path, format_yolo(dets, width, height, with_scores))
+
+
+def write_data_yaml(path: str | os.PathLike, root: str | os.PathLike, splits: dict[str, str],
+                    names: Sequence[str] = CLASSES) -> Path:
+    """An ultralytics dataset file: ``path`` (the dataset root), one key per split, ``names`` by id."""
+    def q(s) -> str:
+        s = str(s)
+        return "'" + s.replace("'", "''") + "'"
+
+    lines = [f"path: {q(Path(root).resolve())}"]
+    lines += [f"{split}: {q(rel)}" for split, rel in splits.items()]
+    lines.append(f"nc: {len(names)}")
+    lines.append("names:")
+    lines += [f"  {i}: {q(n)}" for i, n in enumerate(names)]
+    return write_text(path, "\n".join(lines) + "\n")
