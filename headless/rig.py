@@ -12,14 +12,14 @@ import _common  # noqa: E402
 
 
 def parser():
-    rigs = _common.core("rig.rigs")
+    rigs, rig = _common.core("rig.rigs"), _common.core("pipeline.stages").RigConfig()  # the core's defaults
     p = argparse.ArgumentParser(prog="rig.py", description=__doc__)
     p.add_argument("--poses", required=True)
-    p.add_argument("--method", default="spherical-fibonacci", choices=rigs.METHODS)
-    p.add_argument("--radius", type=float, default=0.1)
-    p.add_argument("--radius-unit", default="distance", choices=rigs.RADIUS_UNITS)
-    p.add_argument("--m", type=int, default=8)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--method", default=rig.method, choices=rigs.METHODS)
+    p.add_argument("--radius", type=float, default=rig.radius)
+    p.add_argument("--radius-unit", default=rig.radius_unit, choices=rigs.RADIUS_UNITS)
+    p.add_argument("--m", type=int, default=rig.m)
+    p.add_argument("--seed", type=int, default=rig.seed)
     p.add_argument("--out", required=True, help="rig folder (COLMAP text + transforms.json + rig.json)")
     p.add_argument("--blend", help="save the scene as this .blend")
     return p

@@ -16,15 +16,16 @@ import _common  # noqa: E402
 
 
 def parser():
+    cfg = _common.core("train.config").TrainConfig()  # the trainer's defaults
     p = argparse.ArgumentParser(prog="train.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scene", required=True, help="scene folder, COLMAP model folder or transforms.json")
     p.add_argument("--out", required=True, help="output .ply")
-    p.add_argument("--iterations", type=int, default=3000)
-    p.add_argument("--sh-degree", type=int, default=1)
-    p.add_argument("--max-gaussians", type=int, default=90000)
-    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--iterations", type=int, default=cfg.iterations)
+    p.add_argument("--sh-degree", type=int, default=cfg.sh_degree)
+    p.add_argument("--max-gaussians", type=int, default=cfg.max_gaussians)
+    p.add_argument("--device", default=cfg.device, choices=("auto", "cpu", "cuda"))
+    p.add_argument("--threads", type=int, default=cfg.threads)
     p.add_argument("--settings", help="JSON file with any other training settings")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--blend", help="save the scene as this .blend")

@@ -12,8 +12,15 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
                        StringProperty)
 
+from ..detect.detector import DEFAULT_CONF, DEFAULT_IOU, EVAL_CONF
+from ..pipeline.report import REPORT_FRAMES
 from ..pipeline.run import ALL_METHODS
+from ..pipeline.stages import RigConfig
 from ..rig.rigs import METHODS
+from ..train.config import TrainConfig
+
+# Defaults come from the core's dataclasses and constants, as the CLI's and the headless scripts' do.
+_TRAIN, _RIG = TrainConfig(), RigConfig()
 
 RIG_METHOD_ITEMS = [(m, m.replace("-", " ").title(), f"The paper's {m} rig") for m in METHODS]
 DEVICE_ITEMS = [
@@ -74,11 +81,11 @@ class SatSplatSceneProps(bpy.types.PropertyGroup):
                                             "folder or transforms.json (empty: the imported poses)")
     train_out: StringProperty(name="Model", subtype="FILE_PATH", default="//gaussians.ply",
                               description="Output 3DGS model (INRIA .ply)")
-    train_iterations: IntProperty(name="Iterations", default=3000, min=1, soft_max=30000)
-    train_sh_degree: IntProperty(name="SH degree", default=1, min=0, max=3)
-    train_max_gaussians: IntProperty(name="Max Gaussians", default=90000, min=1000, soft_max=1000000)
-    train_device: EnumProperty(name="Device", items=DEVICE_ITEMS, default="auto")
-    train_threads: IntProperty(name="Threads", default=2, min=0, soft_max=64,
+    train_iterations: IntProperty(name="Iterations", default=_TRAIN.iterations, min=1, soft_max=30000)
+    train_sh_degree: IntProperty(name="SH degree", default=_TRAIN.sh_degree, min=0, max=3)
+    train_max_gaussians: IntProperty(name="Max Gaussians", default=_TRAIN.max_gaussians, min=1000, soft_max=1000000)
+    train_device: EnumProperty(name="Device", items=DEVICE_ITEMS, default=_TRAIN.device)
+    train_threads: IntProperty(name="Threads", default=_TRAIN.threads, min=0, soft_max=64,
                                description="CPU threads for PyTorch (0: its default)")
     train_resume: BoolProperty(name="Resume", default=False,
                                description="Continue from the checkpoint beside the model")
@@ -88,12 +95,13 @@ class SatSplatSceneProps(bpy.types.PropertyGroup):
     attention_point: FloatVectorProperty(name="Attention centre", size=3, subtype="XYZ")
     has_attention: BoolProperty(name="Attention centre computed", default=False)
     # 4. rig
-    rig_method: EnumProperty(name="Method", items=RIG_METHOD_ITEMS, default="spherical-fibonacci", update=_rig_changed)
-    rig_radius: FloatProperty(name="Radius", default=0.1, min=1e-6, soft_max=2.0, precision=4, update=_rig_changed)
-    rig_radius_unit: EnumProperty(name="Unit", items=RADIUS_UNIT_ITEMS, default="distance", update=_rig_changed)
-    rig_m: IntProperty(name="m", description="Novel cameras per real camera", default=8, min=1, soft_max=128,
+    rig_method: EnumProperty(name="Method", items=RIG_METHOD_ITEMS, default=_RIG.method, update=_rig_changed)
+    rig_radius: FloatProperty(name="Radius", default=_RIG.radius, min=1e-6, soft_max=2.0, precision=4,
+                              update=_rig_changed)
+    rig_radius_unit: EnumProperty(name="Unit", items=RADIUS_UNIT_ITEMS, default=_RIG.radius_unit, update=_rig_changed)
+    rig_m: IntProperty(name="m", description="Novel cameras per real camera", default=_RIG.m, min=1, soft_max=128,
                        update=_rig_changed)
-    rig_seed: IntProperty(name="Seed", default=0, min=0, update=_rig_changed)
+    rig_seed: IntProperty(name="Seed", default=_RIG.seed, min=0, update=_rig_changed)
     rig_frames: IntProperty(name="Frames", default=0, min=0, update=_rig_changed,
                             description="Build the rig around this many evenly spaced real cameras (0: all)")
     rig_live: BoolProperty(name="Live preview", default=True,
@@ -105,20 +113,20 @@ class SatSplatSceneProps(bpy.types.PropertyGroup):
                             description="Renders, detections and results, in the layout of `satsplat run`")
     detector_path: StringProperty(name="Detector", subtype="FILE_PATH",
                                   description="ONNX detector for this scene (empty: the add-on preferences')")
-    detect_conf: FloatProperty(name="Real conf.", default=0.001, min=0.0, max=1.0, precision=3,
-                               description="Confidence threshold on the real frames (0.001, as for evaluation)")
-    detect_render_conf: FloatProperty(name="Render conf.", default=0.25, min=0.0, max=1.0,
+    detect_conf: FloatProperty(name="Real conf.", default=EVAL_CONF, min=0.0, max=1.0, precision=3,
+                               description=f"Confidence threshold on the real frames ({EVAL_CONF}, as for evaluation)")
+    detect_render_conf: FloatProperty(name="Render conf.", default=DEFAULT_CONF, min=0.0, max=1.0,
                                       description="Confidence threshold on the renders, the ensemble's evidence")
     show_score: FloatProperty(name="Draw above", default=0.25, min=0.0, max=1.0,
                               description="Images and the report draw the boxes scoring at least this")
-    detect_iou: FloatProperty(name="IoU", default=0.7, min=0.0, max=1.0, description="Detector NMS IoU threshold")
+    detect_iou: FloatProperty(name="IoU", default=DEFAULT_IOU, min=0.0, max=1.0, description="Detector NMS IoU threshold")
     methods: EnumProperty(name="Methods", items=METHOD_ITEMS, options={"ENUM_FLAG"}, default=set(ALL_METHODS),
                           description="Ensemble methods to run and compare")
     params_path: StringProperty(name="Parameters", subtype="FILE_PATH",
                                 description="Optional JSON of ensemble parameters (e.g. tuned by `satsplat experiment`)")
     write_report: BoolProperty(name="Report", default=True,
                                description="Also write the run report (markdown + pictures) to <output>/report")
-    report_frames: IntProperty(name="Report frames", default=4, min=0, description="Frames drawn in the report")
+    report_frames: IntProperty(name="Report frames", default=REPORT_FRAMES, min=0, description="Frames drawn in the report")
     view_frame: IntProperty(name="Frame", default=0, min=0, update=_frame_changed,
                             description="The real frame whose renders and boxes are shown as images")
     results_summary: StringProperty(name="Results", description="JSON digest of the last ensemble run")

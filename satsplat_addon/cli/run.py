@@ -9,29 +9,35 @@ from ..torch_env import resolve_device
 
 
 def add_run_arguments(p, scene_default=None) -> None:
+    """The options of a run; their defaults are the core's (RigConfig, the detector's thresholds, the report)."""
+    from ..detect.detector import DEFAULT_CONF, DEFAULT_IOU, EVAL_CONF
+    from ..pipeline.report import REPORT_FRAMES
     from ..pipeline.run import ALL_METHODS
+    from ..pipeline.stages import RigConfig
     from ..rig.rigs import METHODS
+
+    rig = RigConfig()
 
     p.add_argument("--scene", required=scene_default is None, default=scene_default,
                    help="scene folder (images/, sparse/0 or transforms.json, annotations.json, gaussians.ply)")
     p.add_argument("--model", help="3DGS model (default: SCENE/gaussians.ply)")
     p.add_argument("--detector", default=str(DEFAULT_DETECTOR), help="YOLO ONNX model (default: the shipped one)")
-    p.add_argument("--rig", nargs="+", default=["spherical-fibonacci"], choices=METHODS, help="rig method(s)")
-    p.add_argument("--radius", nargs="+", type=float, default=[0.1],
+    p.add_argument("--rig", nargs="+", default=[rig.method], choices=METHODS, help="rig method(s)")
+    p.add_argument("--radius", nargs="+", type=float, default=[rig.radius],
                    help="rig radius/radii as a fraction of the mean camera distance to the attention centre")
-    p.add_argument("--m", type=int, default=8, help="novel cameras per real camera")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--m", type=int, default=rig.m, help="novel cameras per real camera")
+    p.add_argument("--seed", type=int, default=rig.seed)
     p.add_argument("--frames", type=int, help="use this many evenly spaced frames (default: all)")
     p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS,
                    help="ensemble methods to run and compare")
     p.add_argument("--params", help="JSON file of ensemble parameters (e.g. tuned by `satsplat experiment`)")
-    p.add_argument("--conf", type=float, default=0.001,
-                   help="detector confidence threshold on the real frames (default 0.001, as for evaluation)")
-    p.add_argument("--render-conf", type=float, default=0.25,
-                   help="detector confidence threshold on the renders, the ensemble's evidence (default 0.25)")
-    p.add_argument("--iou", type=float, default=0.7, help="detector NMS IoU threshold")
+    p.add_argument("--conf", type=float, default=EVAL_CONF,
+                   help="detector confidence threshold on the real frames (default %(default)s, as for evaluation)")
+    p.add_argument("--render-conf", type=float, default=DEFAULT_CONF,
+                   help="detector confidence threshold on the renders, the ensemble's evidence (default %(default)s)")
+    p.add_argument("--iou", type=float, default=DEFAULT_IOU, help="detector NMS IoU threshold (default %(default)s)")
     p.add_argument("--device", choices=["cpu", "cuda", "auto"], default="auto", help="renderer device")
-    p.add_argument("--report-frames", type=int, default=4, help="frames drawn in the report")
+    p.add_argument("--report-frames", type=int, default=REPORT_FRAMES, help="frames drawn in the report")
 
 
 def register(sub) -> None:

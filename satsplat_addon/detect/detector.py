@@ -32,6 +32,8 @@ from ..boxes import batched_nms, nms
 
 MAX_NMS = 30000
 DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DET, DEFAULT_BATCH = 0.25, 0.7, 300, 64
+#: The confidence threshold for detections that are evaluated (mAP needs the low-score tail): the real frames.
+EVAL_CONF = 0.001
 
 
 def read_rgb8(path: str | os.PathLike) -> np.ndarray:

@@ -124,7 +124,11 @@ def shown(dets, min_score: float):
     return dets if dets.scores is None else dets.subset(dets.scores >= min_score)
 
 
-def write_report(run: SceneRun, out: str | Path, n_frames: int = 4, min_score: float = 0.25) -> Path:
+#: Frames drawn in a report by default (``--report-frames``, the panel's *Report frames*).
+REPORT_FRAMES = 4
+
+
+def write_report(run: SceneRun, out: str | Path, n_frames: int = REPORT_FRAMES, min_score: float = 0.25) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scene = run.scene

@@ -32,11 +32,12 @@ from .scene import Scene
 @dataclass(frozen=True)
 class RigConfig:
     """One rig: a generator, its radius (``radius_unit`` 'distance': a fraction of the mean camera
-    distance to the attention centre; 'world': world units), m cameras per real camera, a seed."""
+    distance to the attention centre; 'world': world units), m cameras per real camera, a seed.
+    The defaults are every front end's (``satsplat run``/``rig``, the panel, the headless scripts)."""
 
-    method: str
-    radius: float
-    m: int
+    method: str = "spherical-fibonacci"
+    radius: float = 0.1
+    m: int = 8
     seed: int = 0
     radius_unit: str = "distance"
 

@@ -1,10 +1,24 @@
-"""Learning a 3DGS model from posed images (INRIA's recipe on the embedded renderer, CPU or CUDA)."""
+"""Learning a 3DGS model from posed images (INRIA's recipe on the embedded renderer, CPU or CUDA).
+
+``TrainConfig`` imports without torch (the Blender panel and the CLI take their defaults from
+it); everything else loads torch and is imported on first use.
+"""
+
+from importlib import import_module
 
 from .config import TrainConfig
-from .data import SceneData, View, load_scene_data
-from .quality import ImageQuality, evaluate, lpips_status
-from .losses import l1_loss, photometric_loss, psnr, ssim
-from .trainer import GaussianTrainResult, Trainer, resume_config, train
 
-__all__ = ["TrainConfig", "SceneData", "View", "load_scene_data", "ImageQuality", "evaluate", "lpips_status",
-           "l1_loss", "photometric_loss", "psnr", "ssim", "GaussianTrainResult", "Trainer", "resume_config", "train"]
+_LAZY = {
+    "SceneData": "data", "View": "data", "load_scene_data": "data",
+    "ImageQuality": "quality", "evaluate": "quality", "lpips_status": "quality",
+    "l1_loss": "losses", "photometric_loss": "losses", "psnr": "losses", "ssim": "losses",
+    "GaussianTrainResult": "trainer", "Trainer": "trainer", "resume_config": "trainer", "train": "trainer",
+}
+
+__all__ = ["TrainConfig", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
