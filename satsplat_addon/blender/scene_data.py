@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from .camera_sync import camera_from_object, new_camera_object
-from .props import INDEX, PARENT, REAL_COLLECTION, RIG_COLLECTION, ROLE
+from .props import INDEX, PARENT, RIG_COLLECTION, ROLE
 
 
 def ensure_collection(name: str, parent=None):
@@ -56,10 +56,6 @@ def add_cameras(cams, collection, role: str, scene=None, parents=None):
 
 def rig_collection():
     return bpy.data.collections.get(RIG_COLLECTION)
-
-
-def real_collection():
-    return bpy.data.collections.get(REAL_COLLECTION)
 
 
 def remove_object(obj) -> None:

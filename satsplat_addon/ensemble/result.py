@@ -19,9 +19,6 @@ import numpy as np
 
 from ..detections import Detections
 
-ORIGINS = ("real", "fused", "added", "kept_confident", "kept_downweighted", "wbf", "tta")
-
-
 @dataclass(frozen=True, eq=False)
 class EnsembleResult:
     """Detections of one real frame after an ensemble method, with a per-box trace.

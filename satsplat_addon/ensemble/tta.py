@@ -17,7 +17,7 @@ reproduced. ``TTAParams.canvas`` says where the scaled image is padded to (see t
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
@@ -124,10 +124,3 @@ def tta(image: np.ndarray, detect: Detector, params: TTAParams | None = None,
                                         for s, f, d in zip(p.scales, p.flips, passes)],
             "pass_of_box": pass_of[keep].tolist()}
     return EnsembleResult(det, ("tta",) * n, real_index, np.full(n, -1), info)
-
-
-def tta_frames(images: Sequence[np.ndarray], detect: Detector, params: TTAParams | None = None,
-               real_per_frame: Sequence[Detections] | None = None) -> list[EnsembleResult]:
-    """:func:`tta` for every frame."""
-    reals = [None] * len(images) if real_per_frame is None else list(real_per_frame)
-    return [tta(img, detect, params, r) for img, r in zip(images, reals)]

@@ -21,7 +21,6 @@ from ..io.atomic import read_json, write_json
 from ..io.images import image_with_stem
 from .types import PoseSet, warn_distortion
 
-INTRINSIC_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", "camera_angle_y")
 DISTORTION_KEYS = ("k1", "k2", "k3", "k4", "p1", "p2")
 
 

@@ -23,10 +23,6 @@ def rgb_to_sh(rgb):
     return (rgb - 0.5) / SH_C0
 
 
-def sh_to_rgb_dc(f_dc):
-    return f_dc * SH_C0 + 0.5
-
-
 def _morton_order(p: torch.Tensor, bits: int = 10) -> torch.Tensor:
     """Permutation sorting points along a Z-order curve of a 2^bits grid over their bounding box."""
     lo, hi = p.min(0).values, p.max(0).values
@@ -119,4 +115,3 @@ def initial_gaussians(points_xyz, points_rgb, sh_degree: int, centre, radius: fl
     how = f"{random_count} random points in the view sphere (centre {np.round(centre, 3).tolist()}, " \
           f"radius {radius:.3g}): the scene has no 3D points"
     return gaussians_from_points(xyz, rgb, sh_degree, opacity, dtype, device), how
-
