@@ -10,7 +10,7 @@ OUT    ?= out/demo
 # torch on 2 shared cores: busy-waiting OpenMP threads make 2-thread runs 5-20x slower under load.
 export OMP_WAIT_POLICY ?= PASSIVE
 
-.PHONY: demo test bench clean-venv train-env
+.PHONY: demo test test-reference bench clean-venv train-env
 
 demo: $(STAMP)
 	$(BIN)/satsplat demo --out $(OUT)
@@ -18,11 +18,21 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+# The tests against reference libraries (WBF vs ensemble-boxes, P/R vs ultralytics), which skip in
+# `make test`; here a skip fails. .ci/run calls it after `make test`. ~40 MB in .venv-ref.
+REF := $(VENV)-ref
+test-reference: $(STAMP) $(REF)/.satsplat-installed
+	SATSPLAT_REQUIRE_REFERENCE=1 PYTHONPATH=$(REF) $(BIN)/python -m pytest -m reference
+
+$(REF)/.satsplat-installed: constraints/reference.txt
+	$(BIN)/python -m pip install -q --no-deps --upgrade --target $(REF) -r constraints/reference.txt
+	touch $@
+
 $(STAMP): pyproject.toml constraints/core.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c constraints/core.txt $(TORCH_PIP_ARGS) torch==2.13.0
-	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev,blender]'
 	touch $(STAMP)
 
 # Optional: detector training (ultralytics + torch 2.14.1 + torchvision 0.29.1, ~5.5 GB) in .venv-train
@@ -30,8 +40,8 @@ train-env: $(VENV)-train/.satsplat-installed
 $(VENV)-train/.satsplat-installed: pyproject.toml constraints/train.txt
 	test -x $(VENV)-train/bin/python || $(PYTHON) -m venv $(VENV)-train
 	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt torch==2.14.1 torchvision==0.29.1
-	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt -e '.[train,dev]'
+	$(VENV)-train/bin/python -m pip install -q -c constraints/train.txt -e '.[train,dev,blender]'
 	touch $@
 
 clean-venv:
-	rm -rf $(VENV) $(VENV)-train
+	rm -rf $(VENV) $(VENV)-train $(VENV)-ref

@@ -38,7 +38,7 @@ from satsplat_addon.synth.silhouette import rasterize_triangles  # noqa: E402
 from satsplat_addon.blender.synth.renderer import BlenderSceneRenderer, make_renderer  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-# the shared data sit beside the repository checkout (../shared/data); SATSPLAT_SHARED_DATA overrides
+# the shared data (not in the repository): SATSPLAT_SHARED_DATA, by default shared/data beside the checkout
 SHARED = Path(os.environ.get("SATSPLAT_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 W, H = 96, 72
 TINY = RenderSettings(width=W, height=H, samples=2, denoise=False)
@@ -372,4 +372,4 @@ def test_headless_script(tmp_path):
     bad = subprocess.run([sys.executable, str(script), "--", "--out", str(tmp_path / "b"), "--cad",
                           str(tmp_path / "missing.glb"), "--labels", str(tmp_path / "missing.json"), "--frames", "1"],
                          capture_output=True, text=True, env=env, timeout=300)
-    assert bad.returncode == 1 and "CAD model not found" in bad.stderr
+    assert bad.returncode == 2 and "CAD model not found" in bad.stderr
