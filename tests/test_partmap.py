@@ -161,3 +161,15 @@ def test_blender_shows_the_part_map_coloured_by_class(tmp_path, addon):
     assert len(bpy.data.objects["SatSplat Part Map"].data.vertices) == 3
     with pytest.raises(RuntimeError, match="cannot read the part map"):  # an error report, no traceback
         bpy.ops.satsplat.import_partmap(filepath=str(tmp_path / "none.ply"))
+
+
+def test_fusion_adds_only_what_the_frame_misses():
+    from satsplat_addon.partmap import fuse_with_frame
+
+    real = Detections(np.array([[0, 0, 10, 10], [50, 50, 60, 60]]), np.array([1, 0]), np.array([0.9, 0.1]))
+    pm = Detections(np.array([[1, 1, 10, 10], [50, 50, 60, 60], [20, 20, 30, 30], [0, 0, 10, 10]]),
+                    np.array([1, 0, 3, 2]), np.array([0.8, 0.7, 0.6, 0.4]))
+    f = fuse_with_frame(real, pm, conf=0.25)
+    assert np.array_equal(f.boxes[:2], real.boxes) and np.array_equal(f.scores[:2], real.scores)  # untouched
+    # the covered body box is not added; the antenna (its real box is below conf), thruster and panel are
+    assert f.classes[2:].tolist() == [0, 3, 2] and np.allclose(f.scores[2:], [0.35, 0.3, 0.2])

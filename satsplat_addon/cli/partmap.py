@@ -6,7 +6,9 @@ DETECT_OUT is a ``satsplat detect`` output folder over the scene's images. Write
 ``OUT/partmap.ply`` (the Gaussians' means with per-class probabilities, coloured by class; it
 opens in Blender as a point cloud), ``OUT/detections/<frame>.json`` (the part map's boxes in
 every frame, readable by ``satsplat evaluate --pred OUT``) and ``OUT/partmap.json`` (the
-settings and what was lifted). ``docs/partmap.md`` describes the method.
+settings and what was lifted). ``--fuse-with DIR`` (a detect folder, e.g. at conf 0.001 for
+evaluation) also writes ``OUT/fused/detections/``: each frame's own detections plus the part
+map's boxes that no confident real box of the same class covers, at half their score. ``docs/partmap.md`` describes the method.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ def register(sub) -> None:
     p.add_argument("--prior", type=float, default=0.5, help="'no part' prior in weighted pixels (default 0.5)")
     p.add_argument("--min-alpha", type=float, default=0.5, help="read boxes where the model covers this (default 0.5)")
     p.add_argument("--min-pixels", type=int, default=4, help="smallest part read off, in pixels (default 4)")
+    p.add_argument("--fuse-with", default=None, metavar="DETECT_DIR",
+                   help="also write OUT/fused: these frames' detections plus the part map's boxes they miss")
     p.set_defaults(func=run)
 
 
@@ -36,7 +40,8 @@ def run(args) -> int:
     from ..errors import SatSplatError
     from ..gaussians.ply import read_ply
     from ..io.atomic import write_json
-    from ..partmap import class_probabilities, collect_evidence, partmap_detections, write_partmap_ply
+    from ..partmap import (class_probabilities, collect_evidence, fuse_with_frame, partmap_detections,
+                           write_partmap_ply)
     from ..pipeline.scene import load_scene
 
     out = Path(args.out)
@@ -68,6 +73,15 @@ def run(args) -> int:
         write_json(out / "detections" / f"{Path(cam.name).stem}.json",
                    {"format": 1, "image": cam.name, "width": cam.width, "height": cam.height, "method": "partmap",
                     "names": list(CLASSES), "detections": readout[cam.name].to_json()})
+    if args.fuse_with:
+        for cam in scene.poses.cameras:
+            path = result_path(args.fuse_with, cam.name)
+            if not path.is_file():
+                raise SatSplatError(f"no detection record for frame {cam.name} to fuse with", args.fuse_with)
+            fused = fuse_with_frame(read_result(path)[1], readout[cam.name], conf=args.conf)
+            write_json(out / "fused" / "detections" / f"{Path(cam.name).stem}.json",
+                       {"format": 1, "image": cam.name, "width": cam.width, "height": cam.height,
+                        "method": "partmap+frame", "names": list(CLASSES), "detections": fused.to_json()})
     labelled = probs[:, :-1].max(axis=1) > probs[:, -1]
     write_json(out / "partmap.json", {
         "scene": str(scene.root), "model": str(scene.model_path), "detections": str(args.detections),

@@ -61,3 +61,22 @@ def partmap_detections(model: GaussianModel, cameras: list[Camera], probs: np.nd
         img, alpha = render_class_image(model, cam, probs)
         out[cam.name] = boxes_from_class_image(img, alpha, min_alpha, min_pixels)
     return out
+
+
+def fuse_with_frame(real: Detections, partmap: Detections, conf: float = 0.25, iou: float = 0.5,
+                    weight: float = 0.5) -> Detections:
+    """The real frame's detections, plus the part map's boxes that no confident (``>= conf``) real
+    box of the same class already covers (IoU below ``iou``), at ``weight`` times their score: the
+    whole orbit adds the parts this frame's detector missed and never removes or moves a real box."""
+    from ..boxes import box_iou
+
+    if real.scores is None or partmap.scores is None:
+        raise SatSplatError("fusion needs scored detections")
+    keep = []
+    for k in range(len(partmap)):
+        same = (real.classes == partmap.classes[k]) & (real.scores >= conf)
+        if not same.any() or box_iou(partmap.boxes[k:k + 1], real.boxes[same]).max() < iou:
+            keep.append(k)
+    add = partmap.subset(np.asarray(keep, dtype=np.int64))
+    return Detections(np.concatenate([real.boxes, add.boxes]), np.concatenate([real.classes, add.classes]),
+                      np.concatenate([real.scores, weight * add.scores]))
