@@ -31,6 +31,7 @@ from ..gaussians.model import GaussianModel
 from .projection import CameraTensors, project
 from .rasterize import BlendPlan, blend, gaussian_table, pair_data
 from .sh import sh_to_rgb
+from .backends import resolve_backend
 from .tiles import BlockGrid, build_pairs
 
 #: Default pixel block for the dense blending batches (a divisor of INRIA's 16-pixel tile).
@@ -67,7 +68,7 @@ def _background(background, dtype, device) -> torch.Tensor:
 
 def render(model: GaussianModel | Mapping[str, torch.Tensor], camera: Camera, background=(0.0, 0.0, 0.0),
            sh_degree: int | None = None, return_depth: bool = False, block_size: int = BLOCK_SIZE,
-           chunk: int = 128, max_elems: int | None = None) -> RenderOutput:
+           chunk: int = 128, max_elems: int | None = None, backend: str = "auto") -> RenderOutput:
     """Render ``model`` from ``camera``: a :class:`GaussianModel` or a mapping with its six raw
     tensors (``means, f_dc, f_rest, opacity, log_scales, quats``), which may require grad.
 
@@ -76,6 +77,10 @@ def render(model: GaussianModel | Mapping[str, torch.Tensor], camera: Camera, ba
     entries per block per step) and ``max_elems`` (entries x pixels per batch; default 2^19 on
     the CPU, cache-sized, and 2^23 on a GPU) tune speed and memory only; the image does not
     depend on them (up to float rounding).
+
+    ``backend`` (:mod:`.backends`): ``torch``, ``numba`` (the compiled CPU rasterizer: the same
+    image and gradients, computed in float64; the three tuning arguments do not apply) or
+    ``auto`` (numba on the CPU when it loads, else torch).
     """
     if not isinstance(model, GaussianModel):
         model = GaussianModel(**model)
@@ -89,6 +94,8 @@ def render(model: GaussianModel | Mapping[str, torch.Tensor], camera: Camera, ba
     n = len(model)
     needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in model.tensors().values())
     viewspace = torch.zeros((n, 2), dtype=dtype, device=device, requires_grad=needs_grad)
+    if resolve_backend(backend, device) == "numba":
+        return _render_numba(model, camera, bg, degree, return_depth, viewspace)
 
     with record_function("satsplat.project"):
         proj = project(model.means, model.log_scales, model.quats, cam, viewspace if needs_grad else None)
@@ -133,4 +140,17 @@ def render(model: GaussianModel | Mapping[str, torch.Tensor], camera: Camera, ba
         rgb=rgb, alpha=1.0 - T_img, depth=acc_img[..., 3] if return_depth else None,
         viewspace_points=viewspace, means2d=proj.means2d.detach() + 0.5, radii=proj.radii, visible=proj.visible,
         n_pairs=int(pairs.gaussian.numel()), n_evaluations=plan.evaluations,
+    )
+
+
+def _render_numba(model: GaussianModel, camera: Camera, bg: torch.Tensor, degree: int, return_depth: bool,
+                  viewspace: torch.Tensor) -> RenderOutput:
+    from .numba_render import render_numba
+
+    acc, T, stats = render_numba(model, camera, degree, viewspace)
+    radii = stats["radii"]
+    return RenderOutput(
+        rgb=acc[..., :3] + T.unsqueeze(-1) * bg, alpha=1.0 - T, depth=acc[..., 3] if return_depth else None,
+        viewspace_points=viewspace, means2d=stats["means2d"], radii=radii, visible=radii > 0,
+        n_pairs=stats["n_pairs"], n_evaluations=stats["evaluations"],
     )

@@ -1,0 +1,591 @@
+"""The compiled CPU rasterizer: INRIA's pipeline as numba kernels, forward and backward, float64.
+
+The same rules as the torch path (:mod:`.projection`, :mod:`.sh`, :mod:`.tiles`,
+:mod:`.rasterize`), written as per-Gaussian and per-pixel loops:
+
+* :func:`preprocess` (parallel over Gaussians): near cull, 2D mean in INRIA's pixel frame, EWA
+  covariance with the clamped Jacobian and the 0.3 dilation, conic, radius, tile rectangle, SH
+  colour ``max(SH + 0.5, 0)``, opacity.
+* :func:`bin_tiles`: every visible Gaussian in each 16x16 tile of its rectangle whose pixels may
+  reach alpha 1/255 (the torch path's conservative ellipse tests, at tile size), in depth order
+  (stable: equal depths keep the Gaussian order).
+* :func:`blend_forward` (parallel over tiles): per pixel the sequential front-to-back loop with
+  the ``power > 0`` and 1/255 skips, the 0.99 clamp and the stop before T falls below 1e-4.
+* :func:`blend_backward` (parallel over tiles): per pixel back to front from the last
+  contributing entry, T rebuilt by division as INRIA's backward does; the exact gradient of the
+  forward (none through the 0.99 clamp). Gradients land per pair and are summed per Gaussian in
+  pair order, so results do not depend on the thread schedule.
+* :func:`preprocess_backward` (parallel over Gaussians): the chain rule back to the raw
+  parameters and INRIA's screen-space (viewspace) gradient.
+
+Everything is computed in float64 whatever the model's dtype. The per-Gaussian table ``gd``
+holds ``mx, my, conic (3), opacity, skip threshold, features (4: rgb, depth)``; the skip
+threshold ``log(1/255 / o)`` lets a pixel skip a far entry without an ``exp``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .constants import ALPHA_MAX, ALPHA_MIN, DILATION, DIVIDE_EPS, FRUSTUM_CLAMP, NEAR, T_MIN, TILE
+from .sh import SH_C0, SH_C1, SH_C2, SH_C3
+from .tiles import CULL_MARGIN_ABS, CULL_MARGIN_REL
+
+#: Columns of the per-Gaussian table.
+GD_COLS = 11
+N_FEAT = 4
+#: A power below the skip threshold minus this is skipped without evaluating alpha exactly.
+SKIP_MARGIN = 1e-6
+
+C1 = SH_C1
+C20, C21, C22, C23, C24 = SH_C2
+C30, C31, C32, C33, C34, C35, C36 = SH_C3
+
+
+@njit(cache=True, inline="always")
+def _sh_basis(x, y, z, degree, out):
+    out[0] = SH_C0
+    if degree > 0:
+        out[1] = -C1 * y
+        out[2] = C1 * z
+        out[3] = -C1 * x
+    if degree > 1:
+        xx, yy, zz, xy, yz, xz = x * x, y * y, z * z, x * y, y * z, x * z
+        out[4] = C20 * xy
+        out[5] = C21 * yz
+        out[6] = C22 * (2 * zz - xx - yy)
+        out[7] = C23 * xz
+        out[8] = C24 * (xx - yy)
+        if degree > 2:
+            out[9] = C30 * y * (3 * xx - yy)
+            out[10] = C31 * xy * z
+            out[11] = C32 * y * (4 * zz - xx - yy)
+            out[12] = C33 * z * (2 * zz - 3 * xx - 3 * yy)
+            out[13] = C34 * x * (4 * zz - xx - yy)
+            out[14] = C35 * z * (xx - yy)
+            out[15] = C36 * x * (xx - 3 * yy)
+
+
+@njit(cache=True, inline="always")
+def _sh_basis_grad(x, y, z, degree, dx, dy, dz):
+    """d basis_k / d(x, y, z) for k >= 1 (index k)."""
+    if degree > 0:
+        dy[1] = -C1
+        dz[2] = C1
+        dx[3] = -C1
+    if degree > 1:
+        xx, yy, zz, xy, yz, xz = x * x, y * y, z * z, x * y, y * z, x * z
+        dx[4], dy[4] = C20 * y, C20 * x
+        dy[5], dz[5] = C21 * z, C21 * y
+        dx[6], dy[6], dz[6] = -2 * C22 * x, -2 * C22 * y, 4 * C22 * z
+        dx[7], dz[7] = C23 * z, C23 * x
+        dx[8], dy[8] = 2 * C24 * x, -2 * C24 * y
+        if degree > 2:
+            dx[9], dy[9] = 6 * C30 * xy, C30 * (3 * xx - 3 * yy)
+            dx[10], dy[10], dz[10] = C31 * yz, C31 * xz, C31 * xy
+            dx[11], dy[11], dz[11] = -2 * C32 * xy, C32 * (4 * zz - xx - 3 * yy), 8 * C32 * yz
+            dx[12], dy[12], dz[12] = -6 * C33 * xz, -6 * C33 * yz, C33 * (6 * zz - 3 * xx - 3 * yy)
+            dx[13], dy[13], dz[13] = C34 * (4 * zz - 3 * xx - yy), -2 * C34 * xy, 8 * C34 * xz
+            dx[14], dy[14], dz[14] = 2 * C35 * xz, -2 * C35 * yz, C35 * (xx - yy)
+            dx[15], dy[15] = C36 * (3 * xx - 3 * yy), -6 * C36 * xy
+
+
+@njit(cache=True, inline="always")
+def _rotation(qw, qx, qy, qz, Rq):
+    Rq[0, 0] = 1 - 2 * (qy * qy + qz * qz)
+    Rq[0, 1] = 2 * (qx * qy - qw * qz)
+    Rq[0, 2] = 2 * (qx * qz + qw * qy)
+    Rq[1, 0] = 2 * (qx * qy + qw * qz)
+    Rq[1, 1] = 1 - 2 * (qx * qx + qz * qz)
+    Rq[1, 2] = 2 * (qy * qz - qw * qx)
+    Rq[2, 0] = 2 * (qx * qz - qw * qy)
+    Rq[2, 1] = 2 * (qy * qz + qw * qx)
+    Rq[2, 2] = 1 - 2 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def _window(fx, fy, cx, cy, W, H):
+    mx = 0.5 * (FRUSTUM_CLAMP - 1) * W
+    my = 0.5 * (FRUSTUM_CLAMP - 1) * H
+    return -(cx + mx) / fx, (W + mx - cx) / fx, -(cy + my) / fy, (H + my - cy) / fy
+
+
+@njit(parallel=True, cache=True)
+def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R, t, center, fx, fy, cx, cy, W, H):
+    """Per Gaussian: (gd table (N, 11), cov2d (N, 3), radii int32, rect (N, 4) x0 y0 x1 y1, means2d (N, 2)).
+
+    ``offset`` (N, 2) is added to the 2D mean (the viewspace points, in pixels)."""
+    n = means.shape[0]
+    gd = np.zeros((n, GD_COLS))
+    cov = np.zeros((n, 3))
+    m2d = np.zeros((n, 2))
+    radii = np.zeros(n, np.int32)
+    rect = np.zeros((n, 4), np.int64)
+    gx, gy = (W + TILE - 1) // TILE, (H + TILE - 1) // TILE
+    lox, hix, loy, hiy = _window(fx, fy, cx, cy, W, H)
+    n_basis = (degree + 1) * (degree + 1)
+    for i in prange(n):
+        X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+        x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
+        y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
+        z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+        u = fx * x / (z + DIVIDE_EPS) + (cx - 0.5) + offset[i, 0]
+        v = fy * y / (z + DIVIDE_EPS) + (cy - 0.5) + offset[i, 1]
+        m2d[i, 0], m2d[i, 1] = u, v
+        if not z > NEAR:
+            continue
+        tx = min(max(x / z, lox), hix) * z
+        ty = min(max(y / z, loy), hiy) * z
+        inv_z = 1.0 / z
+        ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
+        vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
+        qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+        qn = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+        Rq = np.empty((3, 3))
+        _rotation(qw / qn, qx / qn, qy / qn, qz / qn, Rq)
+        a = DILATION
+        b = 0.0
+        c = DILATION
+        for k in range(3):
+            s = math.exp(log_scales[i, k])
+            A0 = 0.0
+            A1 = 0.0
+            for j in range(3):
+                A0 += (ux * R[0, j] + uz * R[2, j]) * Rq[j, k]
+                A1 += (vy * R[1, j] + vz * R[2, j]) * Rq[j, k]
+            A0 *= s
+            A1 *= s
+            a += A0 * A0
+            b += A0 * A1
+            c += A1 * A1
+        cov[i, 0], cov[i, 1], cov[i, 2] = a, b, c
+        det = a * c - b * b
+        if det == 0 or not np.isfinite(det) or not np.isfinite(u) or not np.isfinite(v):
+            continue
+        mid = 0.5 * (a + c)
+        radius = math.ceil(3.0 * math.sqrt(mid + math.sqrt(max(mid * mid - det, 0.1))))
+        if not np.isfinite(radius):
+            continue
+        # (int) truncates toward zero; bounding the float first keeps the cast defined
+        x0 = min(max(int(min(max((u - radius) / TILE, -1.0), gx + 1.0)), 0), gx)
+        y0 = min(max(int(min(max((v - radius) / TILE, -1.0), gy + 1.0)), 0), gy)
+        x1 = min(max(int(min(max((u + radius + TILE - 1) / TILE, -1.0), gx + 1.0)), 0), gx)
+        y1 = min(max(int(min(max((v + radius + TILE - 1) / TILE, -1.0), gy + 1.0)), 0), gy)
+        if (x1 - x0) * (y1 - y0) <= 0:
+            continue
+        radii[i] = np.int32(radius)
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = x0, y0, x1, y1
+        o = 1.0 / (1.0 + math.exp(-logit[i]))
+        gd[i, 0], gd[i, 1] = u, v
+        gd[i, 2], gd[i, 3], gd[i, 4] = c / det, -b / det, a / det
+        gd[i, 5] = o
+        gd[i, 6] = math.log(ALPHA_MIN / o) - SKIP_MARGIN if o > 0 else -np.inf
+        # colour from SH along the unit direction camera centre -> mean
+        dx, dy, dz = X0 - center[0], X1 - center[1], X2 - center[2]
+        dn = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+        basis = np.zeros(16)
+        _sh_basis(dx / dn, dy / dn, dz / dn, degree, basis)
+        for ch in range(3):
+            col = SH_C0 * f_dc[i, ch]
+            for k in range(1, n_basis):
+                col += basis[k] * f_rest[i, k - 1, ch]
+            gd[i, 7 + ch] = max(col + 0.5, 0.0)
+        gd[i, 10] = z
+    return gd, cov, radii, rect, m2d
+
+
+@njit(cache=True, inline="always")
+def _cull_params(gd_i, cov_i):
+    """(hx, hy, ex, ey, e.m, reach0) of the alpha >= 1/255 ellipse, or hx < 0 when it is empty."""
+    o = gd_i[5]
+    bound = 2.0 * math.log(max(o, 1e-30) / ALPHA_MIN)
+    if not bound > 0:
+        return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0
+    bound = bound * (1 + CULL_MARGIN_REL) + CULL_MARGIN_ABS
+    a, b, c = cov_i[0], cov_i[1], cov_i[2]
+    hx = math.sqrt(max(bound * a, 0.0))
+    hy = math.sqrt(max(bound * c, 0.0))
+    mid = 0.5 * (a + c)
+    lam = mid - math.sqrt(max(mid * mid - (a * c - b * b), 0.0))
+    e1x, e1y = b, lam - a
+    e2x, e2y = lam - c, b
+    n1 = math.sqrt(e1x * e1x + e1y * e1y)
+    n2 = math.sqrt(e2x * e2x + e2y * e2y)
+    if n1 >= n2:
+        ex, ey, nn = e1x, e1y, n1
+    else:
+        ex, ey, nn = e2x, e2y, n2
+    nn = max(nn, 1e-30)
+    ex, ey = ex / nn, ey / nn
+    if not math.sqrt(ex * ex + ey * ey) > 0.5:
+        ex, ey = 1.0, 0.0
+    reach = math.sqrt(max(bound * lam, 0.0)) * (1 + CULL_MARGIN_REL) + CULL_MARGIN_ABS
+    return hx, hy, ex, ey, ex * gd_i[0] + ey * gd_i[1], reach
+
+
+@njit(cache=True, inline="always")
+def _tile_range(gd_i, hx, hy, rect_i):
+    """Tile range (x0, x1, y0, y1) of the rectangle that the ellipse's bounding box meets."""
+    s = TILE
+    mx, my = gd_i[0], gd_i[1]
+    x0 = max(rect_i[0], int(math.ceil((mx - hx - (s - 1)) / s)))
+    x1 = min(rect_i[2], int(math.floor((mx + hx) / s)) + 1)
+    y0 = max(rect_i[1], int(math.ceil((my - hy - (s - 1)) / s)))
+    y1 = min(rect_i[3], int(math.floor((my + hy) / s)) + 1)
+    return x0, x1, y0, y1
+
+
+@njit(cache=True, inline="always")
+def _tile_meets(kx, ky, ex, ey, em, reach):
+    half = 0.5 * (TILE - 1)
+    r = reach + half * (abs(ex) + abs(ey))
+    return abs(ex * (kx * TILE + half) + ey * (ky * TILE + half) - em) <= r
+
+
+@njit(parallel=True, cache=True)
+def _count_tiles(order, gd, cov, rect, counts):
+    for oi in prange(order.shape[0]):
+        i = order[oi]
+        hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
+        if hx < 0:
+            continue
+        x0, x1, y0, y1 = _tile_range(gd[i], hx, hy, rect[i])
+        m = 0
+        for ky in range(y0, y1):
+            for kx in range(x0, x1):
+                if _tile_meets(kx, ky, ex, ey, em, reach):
+                    m += 1
+        counts[oi] = m
+
+
+@njit(parallel=True, cache=True)
+def _write_pairs(order, gd, cov, rect, offsets, pair_tile, nx):
+    for oi in prange(order.shape[0]):
+        i = order[oi]
+        hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
+        if hx < 0:
+            continue
+        x0, x1, y0, y1 = _tile_range(gd[i], hx, hy, rect[i])
+        p = offsets[oi]
+        for ky in range(y0, y1):
+            for kx in range(x0, x1):
+                if _tile_meets(kx, ky, ex, ey, em, reach):
+                    pair_tile[p] = ky * nx + kx
+                    p += 1
+
+
+@njit(cache=True)
+def bin_tiles(gd, cov, radii, rect, W, H):
+    """(tile_start (tiles + 1,), pair_gauss (P,)): each tile's Gaussians in depth order."""
+    nx, ny = (W + TILE - 1) // TILE, (H + TILE - 1) // TILE
+    vis = np.nonzero(radii > 0)[0]
+    depth = np.empty(vis.shape[0])
+    for k in range(vis.shape[0]):
+        depth[k] = gd[vis[k], 10]
+    order = vis[np.argsort(depth, kind="mergesort")]
+    m = order.shape[0]
+    counts = np.zeros(m, np.int64)
+    _count_tiles(order, gd, cov, rect, counts)
+    offsets = np.zeros(m + 1, np.int64)
+    for k in range(m):
+        offsets[k + 1] = offsets[k] + counts[k]
+    total = offsets[m]
+    pair_tile = np.empty(total, np.int64)
+    _write_pairs(order, gd, cov, rect, offsets, pair_tile, nx)
+    # stable counting sort by tile (pairs are in depth order already)
+    tile_start = np.zeros(nx * ny + 1, np.int64)
+    for p in range(total):
+        tile_start[pair_tile[p] + 1] += 1
+    for k in range(nx * ny):
+        tile_start[k + 1] += tile_start[k]
+    fill = tile_start[:-1].copy()
+    pair_gauss = np.empty(total, np.int64)
+    for oi in range(m):
+        g = order[oi]
+        for p in range(offsets[oi], offsets[oi + 1]):
+            tl = pair_tile[p]
+            pair_gauss[fill[tl]] = g
+            fill[tl] += 1
+    return tile_start, pair_gauss
+
+
+@njit(parallel=True, cache=True)
+def blend_forward(gd, tile_start, pair_gauss, W, H):
+    """(acc (H, W, 4), T (H, W), last (H, W) one past the last contributing pair, evaluations per tile)."""
+    nx = (W + TILE - 1) // TILE
+    ntiles = tile_start.shape[0] - 1
+    acc = np.zeros((H, W, N_FEAT))
+    T_out = np.ones((H, W))
+    last = np.zeros((H, W), np.int64)
+    evals = np.zeros(ntiles, np.int64)
+    for tl in prange(ntiles):
+        start, end = tile_start[tl], tile_start[tl + 1]
+        if start == end:
+            continue
+        px0, py0 = (tl % nx) * TILE, (tl // nx) * TILE
+        ev = 0
+        for py in range(py0, min(py0 + TILE, H)):
+            for px in range(px0, min(px0 + TILE, W)):
+                T = 1.0
+                c0 = c1 = c2 = c3 = 0.0
+                stop = start
+                k = start
+                while k < end:
+                    g = gd[pair_gauss[k]]
+                    k += 1
+                    dx = g[0] - px
+                    dy = g[1] - py
+                    power = -0.5 * (g[2] * dx * dx + g[4] * dy * dy) - g[3] * dx * dy
+                    if power > 0.0 or power < g[6]:
+                        continue
+                    alpha = min(ALPHA_MAX, g[5] * math.exp(power))
+                    if alpha < ALPHA_MIN:
+                        continue
+                    test_T = T * (1.0 - alpha)
+                    if test_T < T_MIN:
+                        break
+                    w = alpha * T
+                    c0 += w * g[7]
+                    c1 += w * g[8]
+                    c2 += w * g[9]
+                    c3 += w * g[10]
+                    T = test_T
+                    stop = k
+                ev += k - start
+                acc[py, px, 0], acc[py, px, 1], acc[py, px, 2], acc[py, px, 3] = c0, c1, c2, c3
+                T_out[py, px] = T
+                last[py, px] = stop
+        evals[tl] = ev
+    return acc, T_out, last, evals
+
+
+@njit(parallel=True, cache=True)
+def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H):
+    """Per-pair gradients (P, 10): d mx, d my, d conic (3), d opacity, d features (4)."""
+    nx = (W + TILE - 1) // TILE
+    ntiles = tile_start.shape[0] - 1
+    d_pair = np.zeros((pair_gauss.shape[0], 10))
+    for tl in prange(ntiles):
+        start, end = tile_start[tl], tile_start[tl + 1]
+        if start == end:
+            continue
+        px0, py0 = (tl % nx) * TILE, (tl // nx) * TILE
+        for py in range(py0, min(py0 + TILE, H)):
+            for px in range(px0, min(px0 + TILE, W)):
+                G0, G1, G2, G3 = grad_acc[py, px, 0], grad_acc[py, px, 1], grad_acc[py, px, 2], grad_acc[py, px, 3]
+                Tf = T_final[py, px]
+                ET = Tf * grad_T[py, px]  # T_f dL/dT_f
+                T = Tf
+                S = 0.0  # sum of w_k g_k over contributing k after the current entry
+                for k in range(last[py, px] - 1, start - 1, -1):
+                    g = gd[pair_gauss[k]]
+                    dx = g[0] - px
+                    dy = g[1] - py
+                    power = -0.5 * (g[2] * dx * dx + g[4] * dy * dy) - g[3] * dx * dy
+                    if power > 0.0 or power < g[6]:
+                        continue
+                    ex = math.exp(power)
+                    raw = g[5] * ex
+                    alpha = min(ALPHA_MAX, raw)
+                    if alpha < ALPHA_MIN:
+                        continue
+                    om = 1.0 - alpha
+                    T = T / om  # transmittance before this entry
+                    w = alpha * T
+                    gj = g[7] * G0 + g[8] * G1 + g[9] * G2 + g[10] * G3
+                    d = d_pair[k]
+                    d[6] += w * G0
+                    d[7] += w * G1
+                    d[8] += w * G2
+                    d[9] += w * G3
+                    if raw <= ALPHA_MAX:
+                        d_alpha = T * gj - (S + ET) / om
+                        d_power = d_alpha * alpha
+                        d[0] -= d_power * (g[2] * dx + g[3] * dy)
+                        d[1] -= d_power * (g[3] * dx + g[4] * dy)
+                        d[2] -= 0.5 * d_power * dx * dx
+                        d[3] -= d_power * dx * dy
+                        d[4] -= 0.5 * d_power * dy * dy
+                        d[5] += d_alpha * ex
+                    S += w * gj
+    return d_pair
+
+
+@njit(cache=True)
+def sum_pairs(d_pair, pair_gauss, n):
+    """Per-Gaussian sums of per-pair rows, in pair order."""
+    out = np.zeros((n, d_pair.shape[1]))
+    for p in range(pair_gauss.shape[0]):
+        g = pair_gauss[p]
+        for j in range(d_pair.shape[1]):
+            out[g, j] += d_pair[p, j]
+    return out
+
+
+@njit(parallel=True, cache=True)
+def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, radii, degree, R, t, center,
+                        fx, fy, cx, cy, W, H):
+    """Chain rule from the per-Gaussian gradients ``d_gd`` (N, 10: as :func:`blend_backward`) to
+    (d means, d log_scales, d quats, d logit, d f_dc, d f_rest, d means2d (N, 2))."""
+    n = means.shape[0]
+    d_means = np.zeros((n, 3))
+    d_ls = np.zeros((n, 3))
+    d_q = np.zeros((n, 4))
+    d_logit = np.zeros(n)
+    d_dc = np.zeros((n, 3))
+    d_rest = np.zeros(f_rest.shape)
+    d_m2d = np.zeros((n, 2))
+    lox, hix, loy, hiy = _window(fx, fy, cx, cy, W, H)
+    n_basis = (degree + 1) * (degree + 1)
+    for i in prange(n):
+        if radii[i] == 0:
+            continue
+        dg = d_gd[i]
+        X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+        x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
+        y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
+        z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+        # ---- recompute the forward
+        rx, ry = x / z, y / z
+        cl_x = rx < lox or rx > hix
+        cl_y = ry < loy or ry > hiy
+        tx = min(max(rx, lox), hix) * z
+        ty = min(max(ry, loy), hiy) * z
+        inv_z = 1.0 / z
+        ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
+        vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
+        qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+        qlen = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qn = max(qlen, 1e-12)
+        nw, nx_, ny_, nz = qw / qn, qx / qn, qy / qn, qz / qn
+        Rq = np.empty((3, 3))
+        _rotation(nw, nx_, ny_, nz, Rq)
+        T0 = np.empty(3)
+        T1 = np.empty(3)
+        for j in range(3):
+            T0[j] = ux * R[0, j] + uz * R[2, j]
+            T1[j] = vy * R[1, j] + vz * R[2, j]
+        A0 = np.zeros(3)
+        A1 = np.zeros(3)
+        s = np.empty(3)
+        a = DILATION
+        b = 0.0
+        c = DILATION
+        for k in range(3):
+            s[k] = math.exp(log_scales[i, k])
+            for j in range(3):
+                A0[k] += T0[j] * Rq[j, k]
+                A1[k] += T1[j] * Rq[j, k]
+            a += (A0[k] * s[k]) ** 2
+            b += A0[k] * s[k] * A1[k] * s[k]
+            c += (A1[k] * s[k]) ** 2
+        det = a * c - b * b
+        # ---- conic -> 2D covariance
+        dca, dcb, dcc = dg[2], dg[3], dg[4]
+        inv_det = 1.0 / det
+        d_det = -(dca * c - dcb * b + dcc * a) * inv_det * inv_det
+        da = dcc * inv_det + d_det * c
+        db = -dcb * inv_det - 2.0 * b * d_det
+        dc = dca * inv_det + d_det * a
+        # ---- covariance -> TM = A diag(s) -> T rows, rotation, scales
+        dT0 = np.zeros(3)
+        dT1 = np.zeros(3)
+        dRq = np.zeros((3, 3))
+        for k in range(3):
+            tm0, tm1 = A0[k] * s[k], A1[k] * s[k]
+            d_tm0 = 2.0 * da * tm0 + db * tm1
+            d_tm1 = 2.0 * dc * tm1 + db * tm0
+            d_ls[i, k] = (d_tm0 * A0[k] + d_tm1 * A1[k]) * s[k]
+            dA0, dA1 = d_tm0 * s[k], d_tm1 * s[k]
+            for j in range(3):
+                dT0[j] += dA0 * Rq[j, k]
+                dT1[j] += dA1 * Rq[j, k]
+                dRq[j, k] += T0[j] * dA0 + T1[j] * dA1
+        d_ux = dT0[0] * R[0, 0] + dT0[1] * R[0, 1] + dT0[2] * R[0, 2]
+        d_uz = dT0[0] * R[2, 0] + dT0[1] * R[2, 1] + dT0[2] * R[2, 2]
+        d_vy = dT1[0] * R[1, 0] + dT1[1] * R[1, 1] + dT1[2] * R[1, 2]
+        d_vz = dT1[0] * R[2, 0] + dT1[1] * R[2, 1] + dT1[2] * R[2, 2]
+        iz2 = inv_z * inv_z
+        dz = -d_ux * fx * iz2 - d_vy * fy * iz2 + 2.0 * (d_uz * fx * tx + d_vz * fy * ty) * iz2 * inv_z
+        d_tx = -d_uz * fx * iz2
+        d_ty = -d_vz * fy * iz2
+        dx_ = 0.0
+        dy_ = 0.0
+        if cl_x:  # tx = limit * z
+            dz += d_tx * min(max(rx, lox), hix)
+        else:  # tx = x
+            dx_ += d_tx
+        if cl_y:
+            dz += d_ty * min(max(ry, loy), hiy)
+        else:
+            dy_ += d_ty
+        # ---- 2D mean and depth
+        du, dv = dg[0], dg[1]
+        d_m2d[i, 0], d_m2d[i, 1] = du, dv
+        ze = z + DIVIDE_EPS
+        dx_ += du * fx / ze
+        dy_ += dv * fy / ze
+        dz += -(du * fx * x + dv * fy * y) / (ze * ze) + dg[9]
+        # ---- rotation -> normalised quaternion -> quaternion
+        gw = 2.0 * (-nz * dRq[0, 1] + ny_ * dRq[0, 2] + nz * dRq[1, 0] - nx_ * dRq[1, 2] - ny_ * dRq[2, 0]
+                    + nx_ * dRq[2, 1])
+        gx = 2.0 * (ny_ * dRq[0, 1] + nz * dRq[0, 2] + ny_ * dRq[1, 0] - 2 * nx_ * dRq[1, 1] - nw * dRq[1, 2]
+                    + nz * dRq[2, 0] + nw * dRq[2, 1] - 2 * nx_ * dRq[2, 2])
+        gy = 2.0 * (-2 * ny_ * dRq[0, 0] + nx_ * dRq[0, 1] + nw * dRq[0, 2] + nx_ * dRq[1, 0] + nz * dRq[1, 2]
+                    - nw * dRq[2, 0] + nz * dRq[2, 1] - 2 * ny_ * dRq[2, 2])
+        gz = 2.0 * (-2 * nz * dRq[0, 0] - nw * dRq[0, 1] + nx_ * dRq[0, 2] + nw * dRq[1, 0] - 2 * nz * dRq[1, 1]
+                    + ny_ * dRq[1, 2] + nx_ * dRq[2, 0] + ny_ * dRq[2, 1])
+        if qlen > 1e-12:
+            dot = nw * gw + nx_ * gx + ny_ * gy + nz * gz
+            d_q[i, 0] = (gw - nw * dot) / qlen
+            d_q[i, 1] = (gx - nx_ * dot) / qlen
+            d_q[i, 2] = (gy - ny_ * dot) / qlen
+            d_q[i, 3] = (gz - nz * dot) / qlen
+        else:
+            d_q[i, 0], d_q[i, 1], d_q[i, 2], d_q[i, 3] = gw / qn, gx / qn, gy / qn, gz / qn
+        # ---- opacity
+        o = 1.0 / (1.0 + math.exp(-logit[i]))
+        d_logit[i] = dg[5] * o * (1.0 - o)
+        # ---- SH colour -> coefficients and direction
+        ddx, ddy, ddz = X0 - center[0], X1 - center[1], X2 - center[2]
+        dlen = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+        dn = max(dlen, 1e-12)
+        ex, ey, ez = ddx / dn, ddy / dn, ddz / dn
+        basis = np.zeros(16)
+        _sh_basis(ex, ey, ez, degree, basis)
+        gbx = np.zeros(16)
+        gby = np.zeros(16)
+        gbz = np.zeros(16)
+        _sh_basis_grad(ex, ey, ez, degree, gbx, gby, gbz)
+        g_ex = 0.0
+        g_ey = 0.0
+        g_ez = 0.0
+        for ch in range(3):
+            col = SH_C0 * f_dc[i, ch]
+            for k in range(1, n_basis):
+                col += basis[k] * f_rest[i, k - 1, ch]
+            if col + 0.5 < 0.0:
+                continue
+            gc = dg[6 + ch]
+            d_dc[i, ch] = SH_C0 * gc
+            for k in range(1, n_basis):
+                coef = f_rest[i, k - 1, ch]
+                d_rest[i, k - 1, ch] = basis[k] * gc
+                g_ex += gbx[k] * coef * gc
+                g_ey += gby[k] * coef * gc
+                g_ez += gbz[k] * coef * gc
+        if dlen > 1e-12:
+            dot = ex * g_ex + ey * g_ey + ez * g_ez
+            g_ex, g_ey, g_ez = (g_ex - ex * dot) / dlen, (g_ey - ey * dot) / dlen, (g_ez - ez * dot) / dlen
+        else:
+            g_ex, g_ey, g_ez = g_ex / dn, g_ey / dn, g_ez / dn
+        # ---- view point -> world mean (x_cam = R X + t)
+        for j in range(3):
+            d_means[i, j] = R[0, j] * dx_ + R[1, j] * dy_ + R[2, j] * dz
+        d_means[i, 0] += g_ex
+        d_means[i, 1] += g_ey
+        d_means[i, 2] += g_ez
+    return d_means, d_ls, d_q, d_logit, d_dc, d_rest, d_m2d

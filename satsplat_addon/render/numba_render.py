@@ -1,0 +1,95 @@
+"""``render`` on the compiled CPU rasterizer (:mod:`.numba_kernels`), differentiable.
+
+The six raw tensors (and the viewspace points) enter one ``torch.autograd.Function`` whose
+forward runs preprocess -> tile binning -> blending and whose backward runs the two compiled
+backward kernels, so the trainer's loss reaches every parameter and ``viewspace_points.grad``
+is INRIA's screen gradient, as on the torch path. Computation is float64 on the CPU; outputs
+come back in the model's dtype.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..cameras import Camera
+from ..gaussians.model import GaussianModel
+from . import numba_kernels as K
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return np.ascontiguousarray(t.detach().to("cpu", torch.float64).numpy())
+
+
+def _camera_args(camera: Camera):
+    return (np.ascontiguousarray(camera.R, dtype=np.float64), np.ascontiguousarray(camera.t, dtype=np.float64),
+            np.ascontiguousarray(camera.center, dtype=np.float64), float(camera.fx), float(camera.fy),
+            float(camera.cx), float(camera.cy), int(camera.width), int(camera.height))
+
+
+def _set_threads() -> None:
+    import numba
+
+    numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
+
+
+def _forward(inputs, degree, cam_args, scale):
+    means, f_dc, f_rest, opacity, log_scales, quats, offset = inputs
+    W, H = cam_args[-2], cam_args[-1]
+    gd, cov, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
+                                             degree, *cam_args)
+    tile_start, pair_gauss = K.bin_tiles(gd, cov, radii, rect, W, H)
+    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H)
+    return dict(gd=gd, radii=radii, m2d=m2d, tile_start=tile_start, pair_gauss=pair_gauss, acc=acc, T=T,
+                last=last, evaluations=int(evals.sum()))
+
+
+class _NumbaRender(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means, f_dc, f_rest, opacity, log_scales, quats, viewspace, setup):
+        inputs = tuple(_np(t) for t in (means, f_dc, f_rest, opacity, log_scales, quats, viewspace))
+        res = _forward(inputs, setup["degree"], setup["cam"], setup["scale"])
+        setup["result"] = res
+        ctx.setup, ctx.inputs, ctx.res = setup, inputs, res
+        ctx.dtypes = [t.dtype for t in (means, f_dc, f_rest, opacity, log_scales, quats, viewspace)]
+        dtype = means.dtype
+        return torch.from_numpy(res["acc"]).to(dtype), torch.from_numpy(res["T"]).to(dtype)
+
+    @staticmethod
+    def backward(ctx, grad_acc, grad_T):
+        res, setup = ctx.res, ctx.setup
+        W, H = setup["cam"][-2], setup["cam"][-1]
+        ga = np.zeros((H, W, K.N_FEAT)) if grad_acc is None else _np(grad_acc)
+        gt = np.zeros((H, W)) if grad_T is None else _np(grad_T)
+        d_pair = K.blend_backward(res["gd"], res["tile_start"], res["pair_gauss"], res["last"], res["T"], ga, gt,
+                                  W, H)
+        means, f_dc, f_rest, opacity, log_scales, quats, _ = ctx.inputs
+        d_gd = K.sum_pairs(d_pair, res["pair_gauss"], means.shape[0])
+        d_means, d_ls, d_q, d_logit, d_dc, d_rest, d_m2d = K.preprocess_backward(
+            d_gd, means, log_scales, quats, opacity, f_dc, f_rest, res["radii"], setup["degree"], *setup["cam"])
+        d_view = d_m2d * setup["scale"]
+        grads = (d_means, d_dc, d_rest, d_logit, d_ls, d_q, d_view)
+        out = [torch.from_numpy(g).to(dt) if need else None
+               for g, dt, need in zip(grads, ctx.dtypes, ctx.needs_input_grad[:7])]
+        return (*out, None)
+
+
+def render_numba(model: GaussianModel, camera: Camera, degree: int, viewspace: torch.Tensor):
+    """(acc (H, W, 4): rgb and depth blended, T (H, W), stats dict with radii, means2d, pairs,
+    evaluations), differentiable when the model's tensors require grad."""
+    _set_threads()
+    cam_args = _camera_args(camera)
+    scale = np.array([0.5 * camera.width, 0.5 * camera.height])
+    tensors = (model.means, model.f_dc, model.f_rest, model.opacity, model.log_scales, model.quats)
+    needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in tensors)
+    if needs_grad:
+        setup = dict(degree=degree, cam=cam_args, scale=scale)
+        acc, T = _NumbaRender.apply(*tensors, viewspace, setup)
+        res = setup["result"]
+    else:
+        inputs = tuple(_np(t) for t in (*tensors, viewspace))
+        res = _forward(inputs, degree, cam_args, scale)
+        acc, T = torch.from_numpy(res["acc"]).to(model.dtype), torch.from_numpy(res["T"]).to(model.dtype)
+    stats = dict(radii=torch.from_numpy(res["radii"]), means2d=torch.from_numpy(res["m2d"]).to(model.dtype) + 0.5,
+                 n_pairs=int(res["pair_gauss"].shape[0]), evaluations=res["evaluations"])
+    return acc, T, stats
