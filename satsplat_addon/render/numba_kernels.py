@@ -39,6 +39,8 @@ GD_COLS = 11
 N_FEAT = 4
 #: A power below the skip threshold minus this is skipped without evaluating alpha exactly.
 SKIP_MARGIN = 1e-6
+#: Gaussians per parallel work item in the per-Gaussian kernels.
+CHUNK = 256
 
 C1 = SH_C1
 C20, C21, C22, C23, C24 = SH_C2
@@ -127,73 +129,74 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
     gx, gy = (W + TILE - 1) // TILE, (H + TILE - 1) // TILE
     lox, hix, loy, hiy = _window(fx, fy, cx, cy, W, H)
     n_basis = (degree + 1) * (degree + 1)
-    for i in prange(n):
-        X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
-        x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
-        y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
-        z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
-        u = fx * x / (z + DIVIDE_EPS) + (cx - 0.5) + offset[i, 0]
-        v = fy * y / (z + DIVIDE_EPS) + (cy - 0.5) + offset[i, 1]
-        m2d[i, 0], m2d[i, 1] = u, v
-        if not z > NEAR:
-            continue
-        tx = min(max(x / z, lox), hix) * z
-        ty = min(max(y / z, loy), hiy) * z
-        inv_z = 1.0 / z
-        ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
-        vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
-        qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
-        qn = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+    for chunk in prange((n + CHUNK - 1) // CHUNK):  # scratch arrays once per chunk, not per Gaussian
         Rq = np.empty((3, 3))
-        _rotation(qw / qn, qx / qn, qy / qn, qz / qn, Rq)
-        a = DILATION
-        b = 0.0
-        c = DILATION
-        for k in range(3):
-            s = math.exp(log_scales[i, k])
-            A0 = 0.0
-            A1 = 0.0
-            for j in range(3):
-                A0 += (ux * R[0, j] + uz * R[2, j]) * Rq[j, k]
-                A1 += (vy * R[1, j] + vz * R[2, j]) * Rq[j, k]
-            A0 *= s
-            A1 *= s
-            a += A0 * A0
-            b += A0 * A1
-            c += A1 * A1
-        cov[i, 0], cov[i, 1], cov[i, 2] = a, b, c
-        det = a * c - b * b
-        if det == 0 or not np.isfinite(det) or not np.isfinite(u) or not np.isfinite(v):
-            continue
-        mid = 0.5 * (a + c)
-        radius = math.ceil(3.0 * math.sqrt(mid + math.sqrt(max(mid * mid - det, 0.1))))
-        if not np.isfinite(radius):
-            continue
-        # (int) truncates toward zero; bounding the float first keeps the cast defined
-        x0 = min(max(int(min(max((u - radius) / TILE, -1.0), gx + 1.0)), 0), gx)
-        y0 = min(max(int(min(max((v - radius) / TILE, -1.0), gy + 1.0)), 0), gy)
-        x1 = min(max(int(min(max((u + radius + TILE - 1) / TILE, -1.0), gx + 1.0)), 0), gx)
-        y1 = min(max(int(min(max((v + radius + TILE - 1) / TILE, -1.0), gy + 1.0)), 0), gy)
-        if (x1 - x0) * (y1 - y0) <= 0:
-            continue
-        radii[i] = np.int32(radius)
-        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = x0, y0, x1, y1
-        o = 1.0 / (1.0 + math.exp(-logit[i]))
-        gd[i, 0], gd[i, 1] = u, v
-        gd[i, 2], gd[i, 3], gd[i, 4] = c / det, -b / det, a / det
-        gd[i, 5] = o
-        gd[i, 6] = math.log(ALPHA_MIN / o) - SKIP_MARGIN if o > 0 else -np.inf
-        # colour from SH along the unit direction camera centre -> mean
-        dx, dy, dz = X0 - center[0], X1 - center[1], X2 - center[2]
-        dn = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
         basis = np.zeros(16)
-        _sh_basis(dx / dn, dy / dn, dz / dn, degree, basis)
-        for ch in range(3):
-            col = SH_C0 * f_dc[i, ch]
-            for k in range(1, n_basis):
-                col += basis[k] * f_rest[i, k - 1, ch]
-            gd[i, 7 + ch] = max(col + 0.5, 0.0)
-        gd[i, 10] = z
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+            x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
+            y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
+            z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+            u = fx * x / (z + DIVIDE_EPS) + (cx - 0.5) + offset[i, 0]
+            v = fy * y / (z + DIVIDE_EPS) + (cy - 0.5) + offset[i, 1]
+            m2d[i, 0], m2d[i, 1] = u, v
+            if not z > NEAR:
+                continue
+            tx = min(max(x / z, lox), hix) * z
+            ty = min(max(y / z, loy), hiy) * z
+            inv_z = 1.0 / z
+            ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
+            vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
+            qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+            qn = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
+            _rotation(qw / qn, qx / qn, qy / qn, qz / qn, Rq)
+            a = DILATION
+            b = 0.0
+            c = DILATION
+            for k in range(3):
+                s = math.exp(log_scales[i, k])
+                A0 = 0.0
+                A1 = 0.0
+                for j in range(3):
+                    A0 += (ux * R[0, j] + uz * R[2, j]) * Rq[j, k]
+                    A1 += (vy * R[1, j] + vz * R[2, j]) * Rq[j, k]
+                A0 *= s
+                A1 *= s
+                a += A0 * A0
+                b += A0 * A1
+                c += A1 * A1
+            cov[i, 0], cov[i, 1], cov[i, 2] = a, b, c
+            det = a * c - b * b
+            if det == 0 or not np.isfinite(det) or not np.isfinite(u) or not np.isfinite(v):
+                continue
+            mid = 0.5 * (a + c)
+            radius = math.ceil(3.0 * math.sqrt(mid + math.sqrt(max(mid * mid - det, 0.1))))
+            if not np.isfinite(radius):
+                continue
+            # (int) truncates toward zero; bounding the float first keeps the cast defined
+            x0 = min(max(int(min(max((u - radius) / TILE, -1.0), gx + 1.0)), 0), gx)
+            y0 = min(max(int(min(max((v - radius) / TILE, -1.0), gy + 1.0)), 0), gy)
+            x1 = min(max(int(min(max((u + radius + TILE - 1) / TILE, -1.0), gx + 1.0)), 0), gx)
+            y1 = min(max(int(min(max((v + radius + TILE - 1) / TILE, -1.0), gy + 1.0)), 0), gy)
+            if (x1 - x0) * (y1 - y0) <= 0:
+                continue
+            radii[i] = np.int32(radius)
+            rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = x0, y0, x1, y1
+            o = 1.0 / (1.0 + math.exp(-logit[i]))
+            gd[i, 0], gd[i, 1] = u, v
+            gd[i, 2], gd[i, 3], gd[i, 4] = c / det, -b / det, a / det
+            gd[i, 5] = o
+            gd[i, 6] = math.log(ALPHA_MIN / o) - SKIP_MARGIN if o > 0 else -np.inf
+            # colour from SH along the unit direction camera centre -> mean
+            dx, dy, dz = X0 - center[0], X1 - center[1], X2 - center[2]
+            dn = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+            _sh_basis(dx / dn, dy / dn, dz / dn, degree, basis)
+            for ch in range(3):
+                col = SH_C0 * f_dc[i, ch]
+                for k in range(1, n_basis):
+                    col += basis[k] * f_rest[i, k - 1, ch]
+                gd[i, 7 + ch] = max(col + 0.5, 0.0)
+            gd[i, 10] = z
     return gd, cov, radii, rect, m2d
 
 
@@ -227,74 +230,102 @@ def _cull_params(gd_i, cov_i):
 
 
 @njit(cache=True, inline="always")
-def _tile_range(gd_i, hx, hy, rect_i):
-    """Tile range (x0, x1, y0, y1) of the rectangle that the ellipse's bounding box meets."""
-    s = TILE
+def _block_range(gd_i, hx, hy, rect_i, s, nbx, nby):
+    """Range (x0, x1, y0, y1) of the s x s blocks inside the tile rectangle that the ellipse's
+    bounding box meets (block k holds pixel centres k s .. k s + s - 1)."""
+    per = TILE // s
     mx, my = gd_i[0], gd_i[1]
-    x0 = max(rect_i[0], int(math.ceil((mx - hx - (s - 1)) / s)))
-    x1 = min(rect_i[2], int(math.floor((mx + hx) / s)) + 1)
-    y0 = max(rect_i[1], int(math.ceil((my - hy - (s - 1)) / s)))
-    y1 = min(rect_i[3], int(math.floor((my + hy) / s)) + 1)
+    x0 = max(rect_i[0] * per, int(math.ceil((mx - hx - (s - 1)) / s)))
+    x1 = min(min(rect_i[2] * per, nbx), int(math.floor((mx + hx) / s)) + 1)
+    y0 = max(rect_i[1] * per, int(math.ceil((my - hy - (s - 1)) / s)))
+    y1 = min(min(rect_i[3] * per, nby), int(math.floor((my + hy) / s)) + 1)
     return x0, x1, y0, y1
 
 
 @njit(cache=True, inline="always")
-def _tile_meets(kx, ky, ex, ey, em, reach):
-    half = 0.5 * (TILE - 1)
+def _block_meets(kx, ky, ex, ey, em, reach, s):
+    half = 0.5 * (s - 1)
     r = reach + half * (abs(ex) + abs(ey))
-    return abs(ex * (kx * TILE + half) + ey * (ky * TILE + half) - em) <= r
+    return abs(ex * (kx * s + half) + ey * (ky * s + half) - em) <= r
 
 
 @njit(parallel=True, cache=True)
-def _count_tiles(order, gd, cov, rect, counts):
+def _count_blocks(order, gd, cov, rect, counts, s, nbx, nby):
     for oi in prange(order.shape[0]):
         i = order[oi]
         hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
         if hx < 0:
             continue
-        x0, x1, y0, y1 = _tile_range(gd[i], hx, hy, rect[i])
+        x0, x1, y0, y1 = _block_range(gd[i], hx, hy, rect[i], s, nbx, nby)
         m = 0
         for ky in range(y0, y1):
             for kx in range(x0, x1):
-                if _tile_meets(kx, ky, ex, ey, em, reach):
+                if _block_meets(kx, ky, ex, ey, em, reach, s):
                     m += 1
         counts[oi] = m
 
 
 @njit(parallel=True, cache=True)
-def _write_pairs(order, gd, cov, rect, offsets, pair_tile, nx):
+def _write_pairs(order, gd, cov, rect, offsets, pair_tile, s, nbx, nby):
     for oi in prange(order.shape[0]):
         i = order[oi]
         hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
         if hx < 0:
             continue
-        x0, x1, y0, y1 = _tile_range(gd[i], hx, hy, rect[i])
+        x0, x1, y0, y1 = _block_range(gd[i], hx, hy, rect[i], s, nbx, nby)
         p = offsets[oi]
         for ky in range(y0, y1):
             for kx in range(x0, x1):
-                if _tile_meets(kx, ky, ex, ey, em, reach):
-                    pair_tile[p] = ky * nx + kx
+                if _block_meets(kx, ky, ex, ey, em, reach, s):
+                    pair_tile[p] = ky * nbx + kx
                     p += 1
 
 
 @njit(cache=True)
-def bin_tiles(gd, cov, radii, rect, W, H):
-    """(tile_start (tiles + 1,), pair_gauss (P,)): each tile's Gaussians in depth order."""
-    nx, ny = (W + TILE - 1) // TILE, (H + TILE - 1) // TILE
+def _argsort_positive(keys):
+    """Stable ascending argsort of positive floats: LSD radix sort of their bits (for positive
+    IEEE numbers the bit patterns, read as integers, are in the same order)."""
+    n = keys.shape[0]
+    bits = keys.view(np.int64)
+    idx = np.arange(n)
+    tmp = np.empty(n, np.int64)
+    count = np.empty(65537, np.int64)
+    for shift in range(0, 64, 16):
+        count[:] = 0
+        for i in range(n):
+            count[((bits[i] >> shift) & 0xFFFF) + 1] += 1
+        if count.max() == n:  # every key has this digit: the pass would not move anything
+            continue
+        for d in range(65536):
+            count[d + 1] += count[d]
+        for i in range(n):
+            j = idx[i]
+            d = (bits[j] >> shift) & 0xFFFF
+            tmp[count[d]] = j
+            count[d] += 1
+        idx, tmp = tmp, idx
+    return idx
+
+
+@njit(cache=True)
+def bin_tiles(gd, cov, radii, rect, W, H, s):
+    """(tile_start (blocks + 1,), pair_gauss (P,)): each s x s pixel block's Gaussians in depth
+    order (s divides the 16-pixel tile; blocks are row-major over the image)."""
+    nx, ny = (W + s - 1) // s, (H + s - 1) // s
     vis = np.nonzero(radii > 0)[0]
     depth = np.empty(vis.shape[0])
     for k in range(vis.shape[0]):
         depth[k] = gd[vis[k], 10]
-    order = vis[np.argsort(depth, kind="mergesort")]
+    order = vis[_argsort_positive(depth)]
     m = order.shape[0]
     counts = np.zeros(m, np.int64)
-    _count_tiles(order, gd, cov, rect, counts)
+    _count_blocks(order, gd, cov, rect, counts, s, nx, ny)
     offsets = np.zeros(m + 1, np.int64)
     for k in range(m):
         offsets[k + 1] = offsets[k] + counts[k]
     total = offsets[m]
     pair_tile = np.empty(total, np.int64)
-    _write_pairs(order, gd, cov, rect, offsets, pair_tile, nx)
+    _write_pairs(order, gd, cov, rect, offsets, pair_tile, s, nx, ny)
     # stable counting sort by tile (pairs are in depth order already)
     tile_start = np.zeros(nx * ny + 1, np.int64)
     for p in range(total):
@@ -313,9 +344,10 @@ def bin_tiles(gd, cov, radii, rect, W, H):
 
 
 @njit(parallel=True, cache=True)
-def blend_forward(gd, tile_start, pair_gauss, W, H):
-    """(acc (H, W, 4), T (H, W), last (H, W) one past the last contributing pair, evaluations per tile)."""
-    nx = (W + TILE - 1) // TILE
+def blend_forward(gd, tile_start, pair_gauss, W, H, s):
+    """(acc (H, W, 4), T (H, W), last (H, W) one past the last contributing pair, evaluations per
+    block), for s x s blocks binned by :func:`bin_tiles`."""
+    nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     acc = np.zeros((H, W, N_FEAT))
     T_out = np.ones((H, W))
@@ -325,92 +357,99 @@ def blend_forward(gd, tile_start, pair_gauss, W, H):
         start, end = tile_start[tl], tile_start[tl + 1]
         if start == end:
             continue
-        px0, py0 = (tl % nx) * TILE, (tl // nx) * TILE
+        px0, py0 = (tl % nx) * s, (tl // nx) * s
+        m = end - start
+        loc = np.empty((m, GD_COLS))  # the block's entries, contiguous, in depth order
+        for j in range(m):
+            loc[j] = gd[pair_gauss[start + j]]
         ev = 0
-        for py in range(py0, min(py0 + TILE, H)):
-            for px in range(px0, min(px0 + TILE, W)):
+        for py in range(py0, min(py0 + s, H)):
+            for px in range(px0, min(px0 + s, W)):
                 T = 1.0
                 c0 = c1 = c2 = c3 = 0.0
-                stop = start
-                k = start
-                while k < end:
-                    g = gd[pair_gauss[k]]
-                    k += 1
-                    dx = g[0] - px
-                    dy = g[1] - py
-                    power = -0.5 * (g[2] * dx * dx + g[4] * dy * dy) - g[3] * dx * dy
-                    if power > 0.0 or power < g[6]:
+                stop = 0
+                j = 0
+                while j < m:
+                    dx = loc[j, 0] - px
+                    dy = loc[j, 1] - py
+                    j += 1
+                    power = -0.5 * (loc[j - 1, 2] * dx * dx + loc[j - 1, 4] * dy * dy) - loc[j - 1, 3] * dx * dy
+                    if power > 0.0 or power < loc[j - 1, 6]:
                         continue
-                    alpha = min(ALPHA_MAX, g[5] * math.exp(power))
+                    alpha = min(ALPHA_MAX, loc[j - 1, 5] * math.exp(power))
                     if alpha < ALPHA_MIN:
                         continue
                     test_T = T * (1.0 - alpha)
                     if test_T < T_MIN:
                         break
                     w = alpha * T
-                    c0 += w * g[7]
-                    c1 += w * g[8]
-                    c2 += w * g[9]
-                    c3 += w * g[10]
+                    c0 += w * loc[j - 1, 7]
+                    c1 += w * loc[j - 1, 8]
+                    c2 += w * loc[j - 1, 9]
+                    c3 += w * loc[j - 1, 10]
                     T = test_T
-                    stop = k
-                ev += k - start
+                    stop = j
+                ev += j
                 acc[py, px, 0], acc[py, px, 1], acc[py, px, 2], acc[py, px, 3] = c0, c1, c2, c3
                 T_out[py, px] = T
-                last[py, px] = stop
+                last[py, px] = start + stop
         evals[tl] = ev
     return acc, T_out, last, evals
 
 
 @njit(parallel=True, cache=True)
-def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H):
+def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H, s):
     """Per-pair gradients (P, 10): d mx, d my, d conic (3), d opacity, d features (4)."""
-    nx = (W + TILE - 1) // TILE
+    nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     d_pair = np.zeros((pair_gauss.shape[0], 10))
     for tl in prange(ntiles):
         start, end = tile_start[tl], tile_start[tl + 1]
         if start == end:
             continue
-        px0, py0 = (tl % nx) * TILE, (tl // nx) * TILE
-        for py in range(py0, min(py0 + TILE, H)):
-            for px in range(px0, min(px0 + TILE, W)):
+        px0, py0 = (tl % nx) * s, (tl // nx) * s
+        m = end - start
+        loc = np.empty((m, GD_COLS))
+        for j in range(m):
+            loc[j] = gd[pair_gauss[start + j]]
+        d = np.zeros((m, 10))  # this block's pair gradients, summed over its pixels
+        for py in range(py0, min(py0 + s, H)):
+            for px in range(px0, min(px0 + s, W)):
                 G0, G1, G2, G3 = grad_acc[py, px, 0], grad_acc[py, px, 1], grad_acc[py, px, 2], grad_acc[py, px, 3]
                 Tf = T_final[py, px]
                 ET = Tf * grad_T[py, px]  # T_f dL/dT_f
                 T = Tf
                 S = 0.0  # sum of w_k g_k over contributing k after the current entry
-                for k in range(last[py, px] - 1, start - 1, -1):
-                    g = gd[pair_gauss[k]]
-                    dx = g[0] - px
-                    dy = g[1] - py
-                    power = -0.5 * (g[2] * dx * dx + g[4] * dy * dy) - g[3] * dx * dy
-                    if power > 0.0 or power < g[6]:
+                for j in range(last[py, px] - start - 1, -1, -1):
+                    dx = loc[j, 0] - px
+                    dy = loc[j, 1] - py
+                    power = -0.5 * (loc[j, 2] * dx * dx + loc[j, 4] * dy * dy) - loc[j, 3] * dx * dy
+                    if power > 0.0 or power < loc[j, 6]:
                         continue
                     ex = math.exp(power)
-                    raw = g[5] * ex
+                    raw = loc[j, 5] * ex
                     alpha = min(ALPHA_MAX, raw)
                     if alpha < ALPHA_MIN:
                         continue
                     om = 1.0 - alpha
                     T = T / om  # transmittance before this entry
                     w = alpha * T
-                    gj = g[7] * G0 + g[8] * G1 + g[9] * G2 + g[10] * G3
-                    d = d_pair[k]
-                    d[6] += w * G0
-                    d[7] += w * G1
-                    d[8] += w * G2
-                    d[9] += w * G3
+                    gj = loc[j, 7] * G0 + loc[j, 8] * G1 + loc[j, 9] * G2 + loc[j, 10] * G3
+                    d[j, 6] += w * G0
+                    d[j, 7] += w * G1
+                    d[j, 8] += w * G2
+                    d[j, 9] += w * G3
                     if raw <= ALPHA_MAX:
                         d_alpha = T * gj - (S + ET) / om
                         d_power = d_alpha * alpha
-                        d[0] -= d_power * (g[2] * dx + g[3] * dy)
-                        d[1] -= d_power * (g[3] * dx + g[4] * dy)
-                        d[2] -= 0.5 * d_power * dx * dx
-                        d[3] -= d_power * dx * dy
-                        d[4] -= 0.5 * d_power * dy * dy
-                        d[5] += d_alpha * ex
+                        d[j, 0] -= d_power * (loc[j, 2] * dx + loc[j, 3] * dy)
+                        d[j, 1] -= d_power * (loc[j, 3] * dx + loc[j, 4] * dy)
+                        d[j, 2] -= 0.5 * d_power * dx * dx
+                        d[j, 3] -= d_power * dx * dy
+                        d[j, 4] -= 0.5 * d_power * dy * dy
+                        d[j, 5] += d_alpha * ex
                     S += w * gj
+        d_pair[start:end] = d
     return d_pair
 
 
@@ -440,152 +479,158 @@ def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, rad
     d_m2d = np.zeros((n, 2))
     lox, hix, loy, hiy = _window(fx, fy, cx, cy, W, H)
     n_basis = (degree + 1) * (degree + 1)
-    for i in prange(n):
-        if radii[i] == 0:
-            continue
-        dg = d_gd[i]
-        X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
-        x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
-        y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
-        z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
-        # ---- recompute the forward
-        rx, ry = x / z, y / z
-        cl_x = rx < lox or rx > hix
-        cl_y = ry < loy or ry > hiy
-        tx = min(max(rx, lox), hix) * z
-        ty = min(max(ry, loy), hiy) * z
-        inv_z = 1.0 / z
-        ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
-        vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
-        qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
-        qlen = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qn = max(qlen, 1e-12)
-        nw, nx_, ny_, nz = qw / qn, qx / qn, qy / qn, qz / qn
+    for chunk in prange((n + CHUNK - 1) // CHUNK):  # scratch arrays once per chunk, not per Gaussian
         Rq = np.empty((3, 3))
-        _rotation(nw, nx_, ny_, nz, Rq)
         T0 = np.empty(3)
         T1 = np.empty(3)
-        for j in range(3):
-            T0[j] = ux * R[0, j] + uz * R[2, j]
-            T1[j] = vy * R[1, j] + vz * R[2, j]
-        A0 = np.zeros(3)
-        A1 = np.zeros(3)
+        A0 = np.empty(3)
+        A1 = np.empty(3)
         s = np.empty(3)
-        a = DILATION
-        b = 0.0
-        c = DILATION
-        for k in range(3):
-            s[k] = math.exp(log_scales[i, k])
-            for j in range(3):
-                A0[k] += T0[j] * Rq[j, k]
-                A1[k] += T1[j] * Rq[j, k]
-            a += (A0[k] * s[k]) ** 2
-            b += A0[k] * s[k] * A1[k] * s[k]
-            c += (A1[k] * s[k]) ** 2
-        det = a * c - b * b
-        # ---- conic -> 2D covariance
-        dca, dcb, dcc = dg[2], dg[3], dg[4]
-        inv_det = 1.0 / det
-        d_det = -(dca * c - dcb * b + dcc * a) * inv_det * inv_det
-        da = dcc * inv_det + d_det * c
-        db = -dcb * inv_det - 2.0 * b * d_det
-        dc = dca * inv_det + d_det * a
-        # ---- covariance -> TM = A diag(s) -> T rows, rotation, scales
-        dT0 = np.zeros(3)
-        dT1 = np.zeros(3)
-        dRq = np.zeros((3, 3))
-        for k in range(3):
-            tm0, tm1 = A0[k] * s[k], A1[k] * s[k]
-            d_tm0 = 2.0 * da * tm0 + db * tm1
-            d_tm1 = 2.0 * dc * tm1 + db * tm0
-            d_ls[i, k] = (d_tm0 * A0[k] + d_tm1 * A1[k]) * s[k]
-            dA0, dA1 = d_tm0 * s[k], d_tm1 * s[k]
-            for j in range(3):
-                dT0[j] += dA0 * Rq[j, k]
-                dT1[j] += dA1 * Rq[j, k]
-                dRq[j, k] += T0[j] * dA0 + T1[j] * dA1
-        d_ux = dT0[0] * R[0, 0] + dT0[1] * R[0, 1] + dT0[2] * R[0, 2]
-        d_uz = dT0[0] * R[2, 0] + dT0[1] * R[2, 1] + dT0[2] * R[2, 2]
-        d_vy = dT1[0] * R[1, 0] + dT1[1] * R[1, 1] + dT1[2] * R[1, 2]
-        d_vz = dT1[0] * R[2, 0] + dT1[1] * R[2, 1] + dT1[2] * R[2, 2]
-        iz2 = inv_z * inv_z
-        dz = -d_ux * fx * iz2 - d_vy * fy * iz2 + 2.0 * (d_uz * fx * tx + d_vz * fy * ty) * iz2 * inv_z
-        d_tx = -d_uz * fx * iz2
-        d_ty = -d_vz * fy * iz2
-        dx_ = 0.0
-        dy_ = 0.0
-        if cl_x:  # tx = limit * z
-            dz += d_tx * min(max(rx, lox), hix)
-        else:  # tx = x
-            dx_ += d_tx
-        if cl_y:
-            dz += d_ty * min(max(ry, loy), hiy)
-        else:
-            dy_ += d_ty
-        # ---- 2D mean and depth
-        du, dv = dg[0], dg[1]
-        d_m2d[i, 0], d_m2d[i, 1] = du, dv
-        ze = z + DIVIDE_EPS
-        dx_ += du * fx / ze
-        dy_ += dv * fy / ze
-        dz += -(du * fx * x + dv * fy * y) / (ze * ze) + dg[9]
-        # ---- rotation -> normalised quaternion -> quaternion
-        gw = 2.0 * (-nz * dRq[0, 1] + ny_ * dRq[0, 2] + nz * dRq[1, 0] - nx_ * dRq[1, 2] - ny_ * dRq[2, 0]
-                    + nx_ * dRq[2, 1])
-        gx = 2.0 * (ny_ * dRq[0, 1] + nz * dRq[0, 2] + ny_ * dRq[1, 0] - 2 * nx_ * dRq[1, 1] - nw * dRq[1, 2]
-                    + nz * dRq[2, 0] + nw * dRq[2, 1] - 2 * nx_ * dRq[2, 2])
-        gy = 2.0 * (-2 * ny_ * dRq[0, 0] + nx_ * dRq[0, 1] + nw * dRq[0, 2] + nx_ * dRq[1, 0] + nz * dRq[1, 2]
-                    - nw * dRq[2, 0] + nz * dRq[2, 1] - 2 * ny_ * dRq[2, 2])
-        gz = 2.0 * (-2 * nz * dRq[0, 0] - nw * dRq[0, 1] + nx_ * dRq[0, 2] + nw * dRq[1, 0] - 2 * nz * dRq[1, 1]
-                    + ny_ * dRq[1, 2] + nx_ * dRq[2, 0] + ny_ * dRq[2, 1])
-        if qlen > 1e-12:
-            dot = nw * gw + nx_ * gx + ny_ * gy + nz * gz
-            d_q[i, 0] = (gw - nw * dot) / qlen
-            d_q[i, 1] = (gx - nx_ * dot) / qlen
-            d_q[i, 2] = (gy - ny_ * dot) / qlen
-            d_q[i, 3] = (gz - nz * dot) / qlen
-        else:
-            d_q[i, 0], d_q[i, 1], d_q[i, 2], d_q[i, 3] = gw / qn, gx / qn, gy / qn, gz / qn
-        # ---- opacity
-        o = 1.0 / (1.0 + math.exp(-logit[i]))
-        d_logit[i] = dg[5] * o * (1.0 - o)
-        # ---- SH colour -> coefficients and direction
-        ddx, ddy, ddz = X0 - center[0], X1 - center[1], X2 - center[2]
-        dlen = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
-        dn = max(dlen, 1e-12)
-        ex, ey, ez = ddx / dn, ddy / dn, ddz / dn
+        dT0 = np.empty(3)
+        dT1 = np.empty(3)
+        dRq = np.empty((3, 3))
         basis = np.zeros(16)
-        _sh_basis(ex, ey, ez, degree, basis)
         gbx = np.zeros(16)
         gby = np.zeros(16)
         gbz = np.zeros(16)
-        _sh_basis_grad(ex, ey, ez, degree, gbx, gby, gbz)
-        g_ex = 0.0
-        g_ey = 0.0
-        g_ez = 0.0
-        for ch in range(3):
-            col = SH_C0 * f_dc[i, ch]
-            for k in range(1, n_basis):
-                col += basis[k] * f_rest[i, k - 1, ch]
-            if col + 0.5 < 0.0:
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            if radii[i] == 0:
                 continue
-            gc = dg[6 + ch]
-            d_dc[i, ch] = SH_C0 * gc
-            for k in range(1, n_basis):
-                coef = f_rest[i, k - 1, ch]
-                d_rest[i, k - 1, ch] = basis[k] * gc
-                g_ex += gbx[k] * coef * gc
-                g_ey += gby[k] * coef * gc
-                g_ez += gbz[k] * coef * gc
-        if dlen > 1e-12:
-            dot = ex * g_ex + ey * g_ey + ez * g_ez
-            g_ex, g_ey, g_ez = (g_ex - ex * dot) / dlen, (g_ey - ey * dot) / dlen, (g_ez - ez * dot) / dlen
-        else:
-            g_ex, g_ey, g_ez = g_ex / dn, g_ey / dn, g_ez / dn
-        # ---- view point -> world mean (x_cam = R X + t)
-        for j in range(3):
-            d_means[i, j] = R[0, j] * dx_ + R[1, j] * dy_ + R[2, j] * dz
-        d_means[i, 0] += g_ex
-        d_means[i, 1] += g_ey
-        d_means[i, 2] += g_ez
+            dg = d_gd[i]
+            X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+            x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
+            y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
+            z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+            # ---- recompute the forward
+            rx, ry = x / z, y / z
+            cl_x = rx < lox or rx > hix
+            cl_y = ry < loy or ry > hiy
+            tx = min(max(rx, lox), hix) * z
+            ty = min(max(ry, loy), hiy) * z
+            inv_z = 1.0 / z
+            ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
+            vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
+            qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+            qlen = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qn = max(qlen, 1e-12)
+            nw, nx_, ny_, nz = qw / qn, qx / qn, qy / qn, qz / qn
+            _rotation(nw, nx_, ny_, nz, Rq)
+            for j in range(3):
+                T0[j] = ux * R[0, j] + uz * R[2, j]
+                T1[j] = vy * R[1, j] + vz * R[2, j]
+            A0[:] = 0.0
+            A1[:] = 0.0
+            a = DILATION
+            b = 0.0
+            c = DILATION
+            for k in range(3):
+                s[k] = math.exp(log_scales[i, k])
+                for j in range(3):
+                    A0[k] += T0[j] * Rq[j, k]
+                    A1[k] += T1[j] * Rq[j, k]
+                a += (A0[k] * s[k]) ** 2
+                b += A0[k] * s[k] * A1[k] * s[k]
+                c += (A1[k] * s[k]) ** 2
+            det = a * c - b * b
+            # ---- conic -> 2D covariance
+            dca, dcb, dcc = dg[2], dg[3], dg[4]
+            inv_det = 1.0 / det
+            d_det = -(dca * c - dcb * b + dcc * a) * inv_det * inv_det
+            da = dcc * inv_det + d_det * c
+            db = -dcb * inv_det - 2.0 * b * d_det
+            dc = dca * inv_det + d_det * a
+            # ---- covariance -> TM = A diag(s) -> T rows, rotation, scales
+            dT0[:] = 0.0
+            dT1[:] = 0.0
+            dRq[:] = 0.0
+            for k in range(3):
+                tm0, tm1 = A0[k] * s[k], A1[k] * s[k]
+                d_tm0 = 2.0 * da * tm0 + db * tm1
+                d_tm1 = 2.0 * dc * tm1 + db * tm0
+                d_ls[i, k] = (d_tm0 * A0[k] + d_tm1 * A1[k]) * s[k]
+                dA0, dA1 = d_tm0 * s[k], d_tm1 * s[k]
+                for j in range(3):
+                    dT0[j] += dA0 * Rq[j, k]
+                    dT1[j] += dA1 * Rq[j, k]
+                    dRq[j, k] += T0[j] * dA0 + T1[j] * dA1
+            d_ux = dT0[0] * R[0, 0] + dT0[1] * R[0, 1] + dT0[2] * R[0, 2]
+            d_uz = dT0[0] * R[2, 0] + dT0[1] * R[2, 1] + dT0[2] * R[2, 2]
+            d_vy = dT1[0] * R[1, 0] + dT1[1] * R[1, 1] + dT1[2] * R[1, 2]
+            d_vz = dT1[0] * R[2, 0] + dT1[1] * R[2, 1] + dT1[2] * R[2, 2]
+            iz2 = inv_z * inv_z
+            dz = -d_ux * fx * iz2 - d_vy * fy * iz2 + 2.0 * (d_uz * fx * tx + d_vz * fy * ty) * iz2 * inv_z
+            d_tx = -d_uz * fx * iz2
+            d_ty = -d_vz * fy * iz2
+            dx_ = 0.0
+            dy_ = 0.0
+            if cl_x:  # tx = limit * z
+                dz += d_tx * min(max(rx, lox), hix)
+            else:  # tx = x
+                dx_ += d_tx
+            if cl_y:
+                dz += d_ty * min(max(ry, loy), hiy)
+            else:
+                dy_ += d_ty
+            # ---- 2D mean and depth
+            du, dv = dg[0], dg[1]
+            d_m2d[i, 0], d_m2d[i, 1] = du, dv
+            ze = z + DIVIDE_EPS
+            dx_ += du * fx / ze
+            dy_ += dv * fy / ze
+            dz += -(du * fx * x + dv * fy * y) / (ze * ze) + dg[9]
+            # ---- rotation -> normalised quaternion -> quaternion
+            gw = 2.0 * (-nz * dRq[0, 1] + ny_ * dRq[0, 2] + nz * dRq[1, 0] - nx_ * dRq[1, 2] - ny_ * dRq[2, 0]
+                        + nx_ * dRq[2, 1])
+            gx = 2.0 * (ny_ * dRq[0, 1] + nz * dRq[0, 2] + ny_ * dRq[1, 0] - 2 * nx_ * dRq[1, 1] - nw * dRq[1, 2]
+                        + nz * dRq[2, 0] + nw * dRq[2, 1] - 2 * nx_ * dRq[2, 2])
+            gy = 2.0 * (-2 * ny_ * dRq[0, 0] + nx_ * dRq[0, 1] + nw * dRq[0, 2] + nx_ * dRq[1, 0] + nz * dRq[1, 2]
+                        - nw * dRq[2, 0] + nz * dRq[2, 1] - 2 * ny_ * dRq[2, 2])
+            gz = 2.0 * (-2 * nz * dRq[0, 0] - nw * dRq[0, 1] + nx_ * dRq[0, 2] + nw * dRq[1, 0] - 2 * nz * dRq[1, 1]
+                        + ny_ * dRq[1, 2] + nx_ * dRq[2, 0] + ny_ * dRq[2, 1])
+            if qlen > 1e-12:
+                dot = nw * gw + nx_ * gx + ny_ * gy + nz * gz
+                d_q[i, 0] = (gw - nw * dot) / qlen
+                d_q[i, 1] = (gx - nx_ * dot) / qlen
+                d_q[i, 2] = (gy - ny_ * dot) / qlen
+                d_q[i, 3] = (gz - nz * dot) / qlen
+            else:
+                d_q[i, 0], d_q[i, 1], d_q[i, 2], d_q[i, 3] = gw / qn, gx / qn, gy / qn, gz / qn
+            # ---- opacity
+            o = 1.0 / (1.0 + math.exp(-logit[i]))
+            d_logit[i] = dg[5] * o * (1.0 - o)
+            # ---- SH colour -> coefficients and direction
+            ddx, ddy, ddz = X0 - center[0], X1 - center[1], X2 - center[2]
+            dlen = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+            dn = max(dlen, 1e-12)
+            ex, ey, ez = ddx / dn, ddy / dn, ddz / dn
+            _sh_basis(ex, ey, ez, degree, basis)
+            _sh_basis_grad(ex, ey, ez, degree, gbx, gby, gbz)
+            g_ex = 0.0
+            g_ey = 0.0
+            g_ez = 0.0
+            for ch in range(3):
+                col = SH_C0 * f_dc[i, ch]
+                for k in range(1, n_basis):
+                    col += basis[k] * f_rest[i, k - 1, ch]
+                if col + 0.5 < 0.0:
+                    continue
+                gc = dg[6 + ch]
+                d_dc[i, ch] = SH_C0 * gc
+                for k in range(1, n_basis):
+                    coef = f_rest[i, k - 1, ch]
+                    d_rest[i, k - 1, ch] = basis[k] * gc
+                    g_ex += gbx[k] * coef * gc
+                    g_ey += gby[k] * coef * gc
+                    g_ez += gbz[k] * coef * gc
+            if dlen > 1e-12:
+                dot = ex * g_ex + ey * g_ey + ez * g_ez
+                g_ex, g_ey, g_ez = (g_ex - ex * dot) / dlen, (g_ey - ey * dot) / dlen, (g_ez - ez * dot) / dlen
+            else:
+                g_ex, g_ey, g_ez = g_ex / dn, g_ey / dn, g_ez / dn
+            # ---- view point -> world mean (x_cam = R X + t)
+            for j in range(3):
+                d_means[i, j] = R[0, j] * dx_ + R[1, j] * dy_ + R[2, j] * dz
+            d_means[i, 0] += g_ex
+            d_means[i, 1] += g_ey
+            d_means[i, 2] += g_ez
     return d_means, d_ls, d_q, d_logit, d_dc, d_rest, d_m2d

@@ -16,6 +16,10 @@ from ..cameras import Camera
 from ..gaussians.model import GaussianModel
 from . import numba_kernels as K
 
+#: Pixel block the Gaussians are binned to (a divisor of INRIA's 16-pixel tile: the image does
+#: not depend on it; smaller blocks cull more entries per pixel and cost more pairs).
+BLOCK = 8
+
 
 def _np(t: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(t.detach().to("cpu", torch.float64).numpy())
@@ -38,8 +42,8 @@ def _forward(inputs, degree, cam_args, scale):
     W, H = cam_args[-2], cam_args[-1]
     gd, cov, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
                                              degree, *cam_args)
-    tile_start, pair_gauss = K.bin_tiles(gd, cov, radii, rect, W, H)
-    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H)
+    tile_start, pair_gauss = K.bin_tiles(gd, cov, radii, rect, W, H, BLOCK)
+    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H, BLOCK)
     return dict(gd=gd, radii=radii, m2d=m2d, tile_start=tile_start, pair_gauss=pair_gauss, acc=acc, T=T,
                 last=last, evaluations=int(evals.sum()))
 
@@ -62,7 +66,7 @@ class _NumbaRender(torch.autograd.Function):
         ga = np.zeros((H, W, K.N_FEAT)) if grad_acc is None else _np(grad_acc)
         gt = np.zeros((H, W)) if grad_T is None else _np(grad_T)
         d_pair = K.blend_backward(res["gd"], res["tile_start"], res["pair_gauss"], res["last"], res["T"], ga, gt,
-                                  W, H)
+                                  W, H, BLOCK)
         means, f_dc, f_rest, opacity, log_scales, quats, _ = ctx.inputs
         d_gd = K.sum_pairs(d_pair, res["pair_gauss"], means.shape[0])
         d_means, d_ls, d_q, d_logit, d_dc, d_rest, d_m2d = K.preprocess_backward(
