@@ -28,7 +28,7 @@ def test_every_manifest_wheel_matches_the_pins_and_linux_x64_python_311():
     pins = fetch_wheels.pins()
     wheels = [w.split("/")[-1] for w in MANIFEST["wheels"]]
     assert {fetch_wheels.wheel_name_version(w)[0] for w in wheels} == {
-        "onnxruntime", "opencv_python_headless", "flatbuffers", "packaging", "protobuf"}
+        "onnxruntime", "opencv_python_headless", "flatbuffers", "packaging", "protobuf", "numba", "llvmlite"}
     for w in wheels:
         name, version = fetch_wheels.wheel_name_version(w)
         assert pins[name] == version, (w, pins.get(name))
