@@ -1,9 +1,11 @@
 """Gradients of the renderer's custom backward against the independent float64 reference:
-central finite differences (smooth scenes) and autograd through the reference (any scene)."""
+central finite differences (smooth scenes) and autograd through the reference (any scene), on
+each backend (torch, and the compiled numba rasterizer)."""
 
 import numpy as np
 import pytest
 import torch
+from _backends import BACKENDS
 from _render_reference import KEYS, as_tensors, reference_render
 from _render_scenes import random_scene
 
@@ -31,11 +33,11 @@ def _loss(out, weights):
     return (rgb * w_rgb).sum() + (alpha * w_alpha).sum() + 0.1 * (depth * w_depth).sum()
 
 
-def _renderer_grads(params, cam, weights, dtype=torch.float64):
+def _renderer_grads(params, cam, weights, dtype=torch.float64, backend="torch"):
     model = GaussianModel.from_numpy(**params, dtype=dtype)
     for t in model.tensors().values():
         t.requires_grad_(True)
-    out = render(model, cam, background=BG, return_depth=True)
+    out = render(model, cam, background=BG, return_depth=True, backend=backend)
     _loss(out, tuple(w.to(dtype) for w in weights)).backward()
     return {k: _grad(getattr(model, k)).numpy() for k in KEYS}, out
 
@@ -62,11 +64,12 @@ def _smooth_scene(rng, n=4, W=24, H=20):
     return params, cam
 
 
-def test_gradients_match_finite_differences_of_reference():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_gradients_match_finite_differences_of_reference(backend):
     rng = np.random.default_rng(1)
     params, cam = _smooth_scene(rng)
     weights = _loss_weights(rng, cam.height, cam.width)
-    grads, out = _renderer_grads(params, cam, weights)
+    grads, out = _renderer_grads(params, cam, weights, backend=backend)
     ref_grads, ref = _reference_autograd(params, cam, weights)
     assert ref["stopped_pixels"] == 0 and float(ref["alpha"].detach().min()) > 0.2  # the premise: smooth, covered
 
@@ -89,12 +92,13 @@ def test_gradients_match_finite_differences_of_reference():
         assert np.abs(fd).max() > 1e-3, key  # every parameter matters in this scene
 
 
-def test_viewspace_points_gradient_is_inria_screen_gradient():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_viewspace_points_gradient_is_inria_screen_gradient(backend):
     """``viewspace_points.grad`` = dL/d(pixel position) * (W/2, H/2), INRIA's NDC-scaled gradient."""
     rng = np.random.default_rng(2)
     params, cam = _smooth_scene(rng)
     weights = _loss_weights(rng, cam.height, cam.width)
-    _, out = _renderer_grads(params, cam, weights)
+    _, out = _renderer_grads(params, cam, weights, backend=backend)
     n = len(params["means"])
     eps = 1e-6
     fd = np.zeros((n, 2))
@@ -111,14 +115,15 @@ def test_viewspace_points_gradient_is_inria_screen_gradient():
     assert np.abs(fd).max() > 1e-2
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("degree", [0, 1, 2, 3])
-def test_gradients_match_reference_autograd_on_random_scenes(degree):
+def test_gradients_match_reference_autograd_on_random_scenes(degree, backend):
     """Every feature at once (stops, 0.99 clamps, skips, culls, tile rule, SH clamps): the custom
     backward equals autograd through the sequential reference."""
     rng = np.random.default_rng(40 + degree)
     params, cam = random_scene(rng, n=120, degree=degree)
     weights = _loss_weights(rng, cam.height, cam.width)
-    grads, _ = _renderer_grads(params, cam, weights)
+    grads, _ = _renderer_grads(params, cam, weights, backend=backend)
     ref_grads, ref = _reference_autograd(params, cam, weights)
     assert ref["stopped_pixels"] > 0
     for key in KEYS:
@@ -127,7 +132,8 @@ def test_gradients_match_reference_autograd_on_random_scenes(degree):
             assert np.abs(grads[key] - ref_grads[key]).max() <= 1e-8 * scale, key
 
 
-def test_float32_gradients_agree_with_float64():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_float32_gradients_agree_with_float64(backend):
     """The float32 backward (prefix sums, divisions by 1 - alpha) keeps float32 accuracy on a
     realistic model."""
     model = satellite_model(3000, seed=3)
@@ -138,7 +144,7 @@ def test_float32_gradients_agree_with_float64():
     grads = {}
     for dtype in (torch.float32, torch.float64):
         m = GaussianModel(**{k: v.detach().to(dtype).clone().requires_grad_(True) for k, v in model.tensors().items()})
-        out = render(m, cam, background=BG, return_depth=True)
+        out = render(m, cam, background=BG, return_depth=True, backend=backend)
         _loss(out, tuple(w.to(dtype) for w in weights)).backward()
         grads[dtype] = {k: _grad(getattr(m, k)) for k in KEYS}
     for key in KEYS:
@@ -146,15 +152,16 @@ def test_float32_gradients_agree_with_float64():
         assert torch.linalg.norm(g32 - g64) <= 2e-3 * torch.linalg.norm(g64), key
 
 
-def test_no_grad_outputs_and_partial_requires_grad():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_no_grad_outputs_and_partial_requires_grad(backend):
     rng = np.random.default_rng(4)
     params, cam = random_scene(rng, n=60, degree=1)
     model = GaussianModel.from_numpy(**params)
     with torch.no_grad():
-        out = render(model, cam)
+        out = render(model, cam, backend=backend)
     assert not out.rgb.requires_grad and not out.viewspace_points.requires_grad
     model.f_dc.requires_grad_(True)
-    out = render(model.tensors(), cam)  # plain tensors work too
+    out = render(model.tensors(), cam, backend=backend)  # plain tensors work too
     out.rgb.sum().backward()
     assert model.f_dc.grad is not None and model.means.grad is None
     assert out.viewspace_points.grad is not None

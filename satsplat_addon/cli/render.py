@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 import time
+import warnings
 
 
 def register(sub) -> None:
@@ -15,6 +17,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"),
                    help="auto: CUDA when torch sees a GPU, else CPU")
+    p.add_argument("--backend", default="auto", choices=("auto", "torch", "numba"),
+                   help="rasterizer: numba (compiled, CPU), torch (any device, the CUDA path), or auto: numba on "
+                        "the CPU when it loads, else torch (default)")
     p.add_argument("--background", default="0,0,0", help="background colour r,g,b in [0, 1] (default 0,0,0)")
     p.add_argument("--sh-degree", type=int, default=None, help="use at most this SH degree (default: the model's)")
     p.add_argument("--threads", type=int, default=None,
@@ -53,6 +58,7 @@ def run(args) -> int:
     from ..gaussians import read_ply
     from ..io.cache import file_digest
     from ..poses import load_poses
+    from ..render.backends import BackendFallback, resolve_backend
     from ..render.rig_render import render_rig
 
     background = parse_background(args.background)
@@ -65,11 +71,16 @@ def run(args) -> int:
     if args.sh_degree is not None and not 0 <= args.sh_degree <= model.sh_degree:
         raise SatSplatError(f"--sh-degree must be in 0..{model.sh_degree} for this model", args.model)
     poses = load_poses(args.rig)
+    with warnings.catch_warnings(record=True) as fell_back:  # one plain line when numba falls back to torch
+        warnings.simplefilter("always", BackendFallback)
+        backend = resolve_backend(args.backend, device)
+    for w in fell_back:
+        print(f"satsplat render: {w.message}", file=sys.stderr)
     start = time.perf_counter()
     result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
-                        model_id=file_digest(args.model), device=device)
+                        model_id=file_digest(args.model), device=device, backend=backend)
     took = time.perf_counter() - start
     print(f"{len(model)} Gaussians (SH degree {model.sh_degree}) from {args.model}, "
-          f"{len(poses.cameras)} cameras from {poses.source}, on {device}")
+          f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer)")
     print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {args.out} ({took:.1f} s)")
     return 0

@@ -10,6 +10,7 @@ An unknown backend name is a user error (:class:`SatSplatError`).
 
 from __future__ import annotations
 
+import importlib
 import warnings
 
 from ..errors import SatSplatError
@@ -29,7 +30,7 @@ def numba_unavailable() -> str | None:
     if not _numba_checked:
         _numba_checked = True
         try:
-            from . import numba_kernels  # noqa: F401  (imports numba, compiles nothing yet)
+            importlib.import_module(".numba_kernels", __package__)  # imports numba; compiles nothing yet
         except Exception as exc:  # ImportError, or llvmlite failing on this CPU/platform
             _numba_error = f"{type(exc).__name__}: {exc}"
     return _numba_error

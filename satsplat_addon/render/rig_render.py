@@ -64,11 +64,12 @@ def _camera_record(cam: Camera) -> dict:
 
 def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
-               progress: ProgressCallback | None = None) -> RigRenderResult:
+               progress: ProgressCallback | None = None, backend: str = "auto") -> RigRenderResult:
     """Render ``model`` from every camera into ``out_dir`` (module docstring); returns what was
     rendered and what was skipped as up to date. ``model_id`` identifies the model for the resume
     cache (pass the PLY's file digest); by default it is a digest of the tensors. ``device``: where
-    to render (default: the model's device)."""
+    to render (default: the model's device). ``backend``: the rasterizer (:mod:`.backends`; every
+    backend gives the same image, so the resume cache does not record it)."""
     cameras = list(cameras)
     out = Path(out_dir)
     names = [output_name(c) for c in cameras]
@@ -89,7 +90,7 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
             result.skipped.append(path)
             continue
         with torch.inference_mode():
-            image = render(model, cam, background=background, sh_degree=sh_degree)
+            image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend)
         write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
         manifest.record(name, fp)
         result.rendered.append(path)
