@@ -117,12 +117,13 @@ def _window(fx, fy, cx, cy, W, H):
 
 @njit(parallel=True, cache=True)
 def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R, t, center, fx, fy, cx, cy, W, H):
-    """Per Gaussian: (gd table (N, 11), cov2d (N, 3), radii int32, rect (N, 4) x0 y0 x1 y1, means2d (N, 2)).
+    """Per Gaussian: (gd table (N, 11), cull (N, 6): the alpha >= 1/255 ellipse's tests (see
+    :func:`_cull_params`), radii int32, rect (N, 4) x0 y0 x1 y1, means2d (N, 2)).
 
     ``offset`` (N, 2) is added to the 2D mean (the viewspace points, in pixels)."""
     n = means.shape[0]
     gd = np.zeros((n, GD_COLS))
-    cov = np.zeros((n, 3))
+    cull = np.zeros((n, 6))
     m2d = np.zeros((n, 2))
     radii = np.zeros(n, np.int32)
     rect = np.zeros((n, 4), np.int64)
@@ -165,7 +166,6 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
                 a += A0 * A0
                 b += A0 * A1
                 c += A1 * A1
-            cov[i, 0], cov[i, 1], cov[i, 2] = a, b, c
             det = a * c - b * b
             if det == 0 or not np.isfinite(det) or not np.isfinite(u) or not np.isfinite(v):
                 continue
@@ -197,18 +197,19 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
                     col += basis[k] * f_rest[i, k - 1, ch]
                 gd[i, 7 + ch] = max(col + 0.5, 0.0)
             gd[i, 10] = z
-    return gd, cov, radii, rect, m2d
+            cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5] = _cull_params(o, u, v, a, b, c)
+    return gd, cull, radii, rect, m2d
 
 
 @njit(cache=True, inline="always")
-def _cull_params(gd_i, cov_i):
-    """(hx, hy, ex, ey, e.m, reach0) of the alpha >= 1/255 ellipse, or hx < 0 when it is empty."""
-    o = gd_i[5]
+def _cull_params(o, mx, my, a, b, c):
+    """(hx, hy, ex, ey, e.m, reach) of the alpha >= 1/255 ellipse of a Gaussian (opacity o,
+    mean (mx, my), dilated 2D covariance (a, b, c)), or hx < 0 when it is empty: the half sizes
+    of its bounding box, its minor axis e, e.mean and its half-width along e (with the margins)."""
     bound = 2.0 * math.log(max(o, 1e-30) / ALPHA_MIN)
     if not bound > 0:
         return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0
     bound = bound * (1 + CULL_MARGIN_REL) + CULL_MARGIN_ABS
-    a, b, c = cov_i[0], cov_i[1], cov_i[2]
     hx = math.sqrt(max(bound * a, 0.0))
     hy = math.sqrt(max(bound * c, 0.0))
     mid = 0.5 * (a + c)
@@ -226,7 +227,7 @@ def _cull_params(gd_i, cov_i):
     if not math.sqrt(ex * ex + ey * ey) > 0.5:
         ex, ey = 1.0, 0.0
     reach = math.sqrt(max(bound * lam, 0.0)) * (1 + CULL_MARGIN_REL) + CULL_MARGIN_ABS
-    return hx, hy, ex, ey, ex * gd_i[0] + ey * gd_i[1], reach
+    return hx, hy, ex, ey, ex * mx + ey * my, reach
 
 
 @njit(cache=True, inline="always")
@@ -250,10 +251,10 @@ def _block_meets(kx, ky, ex, ey, em, reach, s):
 
 
 @njit(parallel=True, cache=True)
-def _count_blocks(order, gd, cov, rect, counts, s, nbx, nby):
+def _count_blocks(order, gd, cull, rect, counts, s, nbx, nby):
     for oi in prange(order.shape[0]):
         i = order[oi]
-        hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
+        hx, hy, ex, ey, em, reach = cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5]
         if hx < 0:
             continue
         x0, x1, y0, y1 = _block_range(gd[i], hx, hy, rect[i], s, nbx, nby)
@@ -266,10 +267,10 @@ def _count_blocks(order, gd, cov, rect, counts, s, nbx, nby):
 
 
 @njit(parallel=True, cache=True)
-def _write_pairs(order, gd, cov, rect, offsets, pair_tile, s, nbx, nby):
+def _write_pairs(order, gd, cull, rect, offsets, pair_tile, s, nbx, nby):
     for oi in prange(order.shape[0]):
         i = order[oi]
-        hx, hy, ex, ey, em, reach = _cull_params(gd[i], cov[i])
+        hx, hy, ex, ey, em, reach = cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5]
         if hx < 0:
             continue
         x0, x1, y0, y1 = _block_range(gd[i], hx, hy, rect[i], s, nbx, nby)
@@ -308,7 +309,7 @@ def _argsort_positive(keys):
 
 
 @njit(cache=True)
-def bin_tiles(gd, cov, radii, rect, W, H, s):
+def bin_tiles(gd, cull, radii, rect, W, H, s):
     """(tile_start (blocks + 1,), pair_gauss (P,)): each s x s pixel block's Gaussians in depth
     order (s divides the 16-pixel tile; blocks are row-major over the image)."""
     nx, ny = (W + s - 1) // s, (H + s - 1) // s
@@ -319,13 +320,13 @@ def bin_tiles(gd, cov, radii, rect, W, H, s):
     order = vis[_argsort_positive(depth)]
     m = order.shape[0]
     counts = np.zeros(m, np.int64)
-    _count_blocks(order, gd, cov, rect, counts, s, nx, ny)
+    _count_blocks(order, gd, cull, rect, counts, s, nx, ny)
     offsets = np.zeros(m + 1, np.int64)
     for k in range(m):
         offsets[k + 1] = offsets[k] + counts[k]
     total = offsets[m]
     pair_tile = np.empty(total, np.int64)
-    _write_pairs(order, gd, cov, rect, offsets, pair_tile, s, nx, ny)
+    _write_pairs(order, gd, cull, rect, offsets, pair_tile, s, nx, ny)
     # stable counting sort by tile (pairs are in depth order already)
     tile_start = np.zeros(nx * ny + 1, np.int64)
     for p in range(total):

@@ -40,9 +40,9 @@ def _set_threads() -> None:
 def _forward(inputs, degree, cam_args, scale):
     means, f_dc, f_rest, opacity, log_scales, quats, offset = inputs
     W, H = cam_args[-2], cam_args[-1]
-    gd, cov, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
+    gd, cull, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
                                              degree, *cam_args)
-    tile_start, pair_gauss = K.bin_tiles(gd, cov, radii, rect, W, H, BLOCK)
+    tile_start, pair_gauss = K.bin_tiles(gd, cull, radii, rect, W, H, BLOCK)
     acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H, BLOCK)
     return dict(gd=gd, radii=radii, m2d=m2d, tile_start=tile_start, pair_gauss=pair_gauss, acc=acc, T=T,
                 last=last, evaluations=int(evals.sum()))

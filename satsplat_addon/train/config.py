@@ -29,6 +29,9 @@ class TrainConfig:
     checkpoint_every: int = _k(500, "write a resumable checkpoint every N steps (0: only at the end)")
     block_size: int = _k(4, "renderer pixel block (speed only: 4 suits the small Gaussians of inspection scenes "
                             "on a CPU, 8 or 16 larger ones or a GPU)", choices=(1, 2, 4, 8, 16))
+    backend: str = _k("auto", "rasterizer: numba (compiled, CPU), torch (any device), or auto (numba on the CPU "
+                              "when it loads, else torch); the same images and gradients",
+                      choices=("auto", "torch", "numba"))
     # ---------------------------------------------------------------- resolution schedule
     resolution_scale: float = _k(1.0, "train at this fraction of the image size (evaluation too)")
     coarse_scale: float = _k(0.5, "resolution fraction of the coarse phase (coarse-to-fine)")
@@ -97,6 +100,8 @@ class TrainConfig:
                 problems.append(f"{name} must be >= 0")
         if self.block_size not in (1, 2, 4, 8, 16):
             problems.append("block_size must be 1, 2, 4, 8 or 16")
+        if self.backend not in ("auto", "torch", "numba"):
+            problems.append("backend must be auto, torch or numba")
         if self.sh_degree not in (0, 1, 2, 3):
             problems.append("sh_degree must be 0..3")
         if self.max_gaussians < 1 or self.random_init_points < 1:

@@ -95,23 +95,24 @@ class EvalResult:
 
 
 def render_views(model: GaussianModel, views: list[View], background=(0.0, 0.0, 0.0), sh_degree=None,
-                 block_size: int = 8):
+                 block_size: int = 8, backend: str = "auto"):
     """Yield (view, rgb (H,W,3), alpha (H,W)) renders without autograd."""
     with torch.inference_mode():
         for v in views:
-            out = render(model, v.camera, background=background, sh_degree=sh_degree, block_size=block_size)
+            out = render(model, v.camera, background=background, sh_degree=sh_degree, block_size=block_size,
+                         backend=backend)
             yield v, out.rgb.clamp(0.0, 1.0), out.alpha
 
 
 def evaluate(model: GaussianModel, views: list[View], background=(0.0, 0.0, 0.0), sh_degree=None,
              lpips: LpipsStatus | None = None, save_dir: str | os.PathLike | None = None,
-             block_size: int = 8) -> EvalResult:
+             block_size: int = 8, backend: str = "auto") -> EvalResult:
     """Metrics of ``model`` on ``views`` (module docstring); ``save_dir`` also writes the renders."""
     if not views:
         raise SatSplatError("no held-out views to evaluate (test_every is 0 or the scene is too small)")
     lpips = lpips if lpips is not None else LpipsStatus(False, "LPIPS not requested")
     rows, void_alpha, void_rgb = [], [], []
-    for v, rgb, alpha in render_views(model, views, background, sh_degree, block_size):
+    for v, rgb, alpha in render_views(model, views, background, sh_degree, block_size, backend):
         ref = v.image
         row = {"name": v.camera.name, "psnr": psnr(rgb, ref), "ssim": float(ssim(rgb, ref))}
         if lpips.available:

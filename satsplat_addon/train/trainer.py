@@ -145,7 +145,7 @@ class Trainer:
             bg = None
         background = bg if bg is not None else torch.tensor(cfg.background, device=self.device)
         out = render(self.tr.model(), view.camera, background=background, sh_degree=degree,
-                     block_size=cfg.block_size)
+                     block_size=cfg.block_size, backend=cfg.backend)
         target = self._target(view, bg)
         loss = photometric_loss(out.rgb, target, cfg.lambda_dssim)
         if cfg.void_alpha_weight > 0 and bool(view.void.any()):
@@ -185,7 +185,7 @@ class Trainer:
     def evaluate(self, lpips: LpipsStatus | None = None, save_dir=None) -> EvalResult:
         views, _ = self.eval_views()
         return evaluate(self.tr.detached(), views, self.cfg.background, lpips=lpips, save_dir=save_dir,
-                        block_size=self.cfg.block_size)
+                        block_size=self.cfg.block_size, backend=self.cfg.backend)
 
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict:
