@@ -18,7 +18,8 @@ The same rules as the torch path (:mod:`.projection`, :mod:`.sh`, :mod:`.tiles`,
 * :func:`preprocess_backward` (parallel over Gaussians): the chain rule back to the raw
   parameters and INRIA's screen-space (viewspace) gradient.
 
-Everything is computed in float64 whatever the model's dtype. The per-Gaussian table ``gd``
+Everything is computed in float64 whatever the model's dtype (float32 inputs are read as they
+are and widened, exactly, on use; each input dtype is its own compiled specialization). The per-Gaussian table ``gd``
 holds ``mx, my, conic (3), opacity, skip threshold, features (4: rgb, depth)``; the skip
 threshold ``log(1/255 / o)`` lets a pixel skip a far entry without an ``exp``.
 """
@@ -134,7 +135,7 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
         Rq = np.empty((3, 3))
         basis = np.zeros(16)
         for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
-            X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+            X0, X1, X2 = float(means[i, 0]), float(means[i, 1]), float(means[i, 2])
             x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
             y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
             z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
@@ -148,14 +149,14 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
             inv_z = 1.0 / z
             ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
             vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
-            qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+            qw, qx, qy, qz = float(quats[i, 0]), float(quats[i, 1]), float(quats[i, 2]), float(quats[i, 3])
             qn = max(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz), 1e-12)
             _rotation(qw / qn, qx / qn, qy / qn, qz / qn, Rq)
             a = DILATION
             b = 0.0
             c = DILATION
             for k in range(3):
-                s = math.exp(log_scales[i, k])
+                s = math.exp(float(log_scales[i, k]))
                 A0 = 0.0
                 A1 = 0.0
                 for j in range(3):
@@ -182,7 +183,7 @@ def preprocess(means, log_scales, quats, logit, f_dc, f_rest, offset, degree, R,
                 continue
             radii[i] = np.int32(radius)
             rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = x0, y0, x1, y1
-            o = 1.0 / (1.0 + math.exp(-logit[i]))
+            o = 1.0 / (1.0 + math.exp(-float(logit[i])))
             gd[i, 0], gd[i, 1] = u, v
             gd[i, 2], gd[i, 3], gd[i, 4] = c / det, -b / det, a / det
             gd[i, 5] = o
@@ -251,9 +252,10 @@ def _block_meets(kx, ky, ex, ey, em, reach, s):
 
 
 @njit(parallel=True, cache=True)
-def _count_blocks(order, gd, cull, rect, counts, s, nbx, nby):
-    for oi in prange(order.shape[0]):
-        i = order[oi]
+def _count_blocks(radii, gd, cull, rect, counts, s, nbx, nby):
+    for i in prange(radii.shape[0]):  # in index order: the per-Gaussian rows are read sequentially
+        if radii[i] == 0:
+            continue
         hx, hy, ex, ey, em, reach = cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5]
         if hx < 0:
             continue
@@ -263,18 +265,17 @@ def _count_blocks(order, gd, cull, rect, counts, s, nbx, nby):
             for kx in range(x0, x1):
                 if _block_meets(kx, ky, ex, ey, em, reach, s):
                     m += 1
-        counts[oi] = m
+        counts[i] = m
 
 
 @njit(parallel=True, cache=True)
-def _write_pairs(order, gd, cull, rect, offsets, pair_tile, s, nbx, nby):
-    for oi in prange(order.shape[0]):
-        i = order[oi]
-        hx, hy, ex, ey, em, reach = cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5]
-        if hx < 0:
+def _write_pairs(radii, gd, cull, rect, offsets, pair_tile, s, nbx, nby):
+    for i in prange(radii.shape[0]):
+        if offsets[i + 1] == offsets[i]:
             continue
+        hx, hy, ex, ey, em, reach = cull[i, 0], cull[i, 1], cull[i, 2], cull[i, 3], cull[i, 4], cull[i, 5]
         x0, x1, y0, y1 = _block_range(gd[i], hx, hy, rect[i], s, nbx, nby)
-        p = offsets[oi]
+        p = offsets[i]
         for ky in range(y0, y1):
             for kx in range(x0, x1):
                 if _block_meets(kx, ky, ex, ey, em, reach, s):
@@ -313,21 +314,22 @@ def bin_tiles(gd, cull, radii, rect, W, H, s):
     """(tile_start (blocks + 1,), pair_gauss (P,)): each s x s pixel block's Gaussians in depth
     order (s divides the 16-pixel tile; blocks are row-major over the image)."""
     nx, ny = (W + s - 1) // s, (H + s - 1) // s
-    vis = np.nonzero(radii > 0)[0]
+    n = radii.shape[0]
+    counts = np.zeros(n, np.int64)
+    _count_blocks(radii, gd, cull, rect, counts, s, nx, ny)
+    offsets = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        offsets[i + 1] = offsets[i] + counts[i]
+    total = offsets[n]
+    pair_tile = np.empty(total, np.int64)
+    _write_pairs(radii, gd, cull, rect, offsets, pair_tile, s, nx, ny)
+    # depth order of the Gaussians with pairs
+    vis = np.nonzero(counts > 0)[0]
     depth = np.empty(vis.shape[0])
     for k in range(vis.shape[0]):
         depth[k] = gd[vis[k], 10]
     order = vis[_argsort_positive(depth)]
-    m = order.shape[0]
-    counts = np.zeros(m, np.int64)
-    _count_blocks(order, gd, cull, rect, counts, s, nx, ny)
-    offsets = np.zeros(m + 1, np.int64)
-    for k in range(m):
-        offsets[k + 1] = offsets[k] + counts[k]
-    total = offsets[m]
-    pair_tile = np.empty(total, np.int64)
-    _write_pairs(order, gd, cull, rect, offsets, pair_tile, s, nx, ny)
-    # stable counting sort by tile (pairs are in depth order already)
+    # stable counting sort by block, visiting the Gaussians in depth order
     tile_start = np.zeros(nx * ny + 1, np.int64)
     for p in range(total):
         tile_start[pair_tile[p] + 1] += 1
@@ -335,9 +337,9 @@ def bin_tiles(gd, cull, radii, rect, W, H, s):
         tile_start[k + 1] += tile_start[k]
     fill = tile_start[:-1].copy()
     pair_gauss = np.empty(total, np.int64)
-    for oi in range(m):
+    for oi in range(order.shape[0]):
         g = order[oi]
-        for p in range(offsets[oi], offsets[oi + 1]):
+        for p in range(offsets[g], offsets[g + 1]):
             tl = pair_tile[p]
             pair_gauss[fill[tl]] = g
             fill[tl] += 1
@@ -498,7 +500,7 @@ def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, rad
             if radii[i] == 0:
                 continue
             dg = d_gd[i]
-            X0, X1, X2 = means[i, 0], means[i, 1], means[i, 2]
+            X0, X1, X2 = float(means[i, 0]), float(means[i, 1]), float(means[i, 2])
             x = R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2 + t[0]
             y = R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2 + t[1]
             z = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
@@ -511,7 +513,7 @@ def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, rad
             inv_z = 1.0 / z
             ux, uz = fx * inv_z, -fx * tx * inv_z * inv_z
             vy, vz = fy * inv_z, -fy * ty * inv_z * inv_z
-            qw, qx, qy, qz = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+            qw, qx, qy, qz = float(quats[i, 0]), float(quats[i, 1]), float(quats[i, 2]), float(quats[i, 3])
             qlen = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qn = max(qlen, 1e-12)
             nw, nx_, ny_, nz = qw / qn, qx / qn, qy / qn, qz / qn
@@ -525,7 +527,7 @@ def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, rad
             b = 0.0
             c = DILATION
             for k in range(3):
-                s[k] = math.exp(log_scales[i, k])
+                s[k] = math.exp(float(log_scales[i, k]))
                 for j in range(3):
                     A0[k] += T0[j] * Rq[j, k]
                     A1[k] += T1[j] * Rq[j, k]
@@ -597,7 +599,7 @@ def preprocess_backward(d_gd, means, log_scales, quats, logit, f_dc, f_rest, rad
             else:
                 d_q[i, 0], d_q[i, 1], d_q[i, 2], d_q[i, 3] = gw / qn, gx / qn, gy / qn, gz / qn
             # ---- opacity
-            o = 1.0 / (1.0 + math.exp(-logit[i]))
+            o = 1.0 / (1.0 + math.exp(-float(logit[i])))
             d_logit[i] = dg[5] * o * (1.0 - o)
             # ---- SH colour -> coefficients and direction
             ddx, ddy, ddz = X0 - center[0], X1 - center[1], X2 - center[2]

@@ -22,7 +22,11 @@ BLOCK = 8
 
 
 def _np(t: torch.Tensor) -> np.ndarray:
-    return np.ascontiguousarray(t.detach().to("cpu", torch.float64).numpy())
+    """The tensor's data without a copy where it can (float32 and float64 stay as they are)."""
+    t = t.detach().cpu()
+    if t.dtype not in (torch.float32, torch.float64):
+        t = t.double()
+    return np.ascontiguousarray(t.numpy())
 
 
 def _camera_args(camera: Camera):
@@ -63,8 +67,8 @@ class _NumbaRender(torch.autograd.Function):
     def backward(ctx, grad_acc, grad_T):
         res, setup = ctx.res, ctx.setup
         W, H = setup["cam"][-2], setup["cam"][-1]
-        ga = np.zeros((H, W, K.N_FEAT)) if grad_acc is None else _np(grad_acc)
-        gt = np.zeros((H, W)) if grad_T is None else _np(grad_T)
+        ga = np.zeros((H, W, K.N_FEAT)) if grad_acc is None else _np(grad_acc).astype(np.float64, copy=False)
+        gt = np.zeros((H, W)) if grad_T is None else _np(grad_T).astype(np.float64, copy=False)
         d_pair = K.blend_backward(res["gd"], res["tile_start"], res["pair_gauss"], res["last"], res["T"], ga, gt,
                                   W, H, BLOCK)
         means, f_dc, f_rest, opacity, log_scales, quats, _ = ctx.inputs
