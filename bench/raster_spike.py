@@ -9,13 +9,15 @@ two steps:
     <warp venv>/bin/python bench/raster_spike.py --warp /tmp/spike.npz   # warp: times, compares
 
 Times are the median of --runs runs after a warm-up (compile excluded; the compile time is
-printed separately), per thread count, with the process CPU time per call: CPU time above the
-wall time means several cores worked; equal or below means one did.
+printed separately), per thread count, with the process CPU time per call (above the wall time:
+several cores worked) and the process's OS threads (a worker pool adds threads; a serial
+launch adds none).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -24,6 +26,11 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+
+
+def _threads() -> int:
+    """OS threads of this process (a parallel runtime's worker pool shows up here)."""
+    return len(os.listdir("/proc/self/task"))
 
 
 def _median_ms(fn, runs):
@@ -60,7 +67,8 @@ def numba_side(path: str, runs: int) -> None:
         cpu0 = time.process_time()
         ms = _median_ms(lambda: K.blend_forward(res["gd"], res["tile_start"], res["pair_gauss"], W, H, s), runs)
         cpu = (time.process_time() - cpu0) / (runs + 1) * 1e3
-        print(f"| numba {numba.__version__} prange | {threads} | {ms:.1f} ms | CPU time {cpu:.1f} ms per call |")
+        print(f"| numba {numba.__version__} prange | {threads} | {ms:.1f} ms | CPU time {cpu:.1f} ms per call | "
+              f"{_threads()} OS threads |")
     np.savez(path, gd=res["gd"], tile_start=res["tile_start"], pair_gauss=res["pair_gauss"], acc=res["acc"],
              T=res["T"], W=W, H=H, s=s)
 
@@ -123,13 +131,16 @@ def warp_side(path: str, runs: int) -> None:
         wp.launch(blend, dim=W * H, inputs=[gd, ts, pg, W, s, nx, acc, T], device="cpu")
         wp.synchronize()
 
+    before = _threads()
     t0 = time.perf_counter()
     launch()
+    print(f"OS threads before the first launch {before}, after {_threads()}")
     print(f"warp first launch (compile or cache load): {time.perf_counter() - t0:.1f} s")
     cpu0 = time.process_time()
     ms = _median_ms(launch, runs)
     cpu = (time.process_time() - cpu0) / (runs + 1) * 1e3
-    print(f"| warp {wp.__version__} CPU | (its own) | {ms:.1f} ms | CPU time {cpu:.1f} ms per launch |")
+    print(f"| warp {wp.__version__} CPU | (its own) | {ms:.1f} ms | CPU time {cpu:.1f} ms per launch | "
+          f"{_threads()} OS threads |")
     diff = max(np.abs(acc.numpy() - d["acc"]).max(), np.abs(T.numpy() - d["T"]).max())
     print(f"max |warp - numba| = {diff:.1e}")
 
