@@ -20,6 +20,12 @@ def register(sub) -> None:
     p.add_argument("--backend", default="auto", choices=("auto", "torch", "numba"),
                    help="rasterizer: numba (compiled, CPU), torch (any device, the CUDA path), or auto: numba on "
                         "the CPU when it loads, else torch (default)")
+    p.add_argument("--executor", default="inprocess", choices=("inprocess", "ray"),
+                   help="ray: render blocks of cameras as Ray tasks (pip install 'satsplat[cluster]'); "
+                        "a local Ray instance unless --ray-address")
+    p.add_argument("--ray-address", default=None,
+                   help="join this Ray cluster (host:port, or auto) instead of starting a local instance")
+    p.add_argument("--workers", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
     p.add_argument("--background", default="0,0,0", help="background colour r,g,b in [0, 1] (default 0,0,0)")
     p.add_argument("--sh-degree", type=int, default=None, help="use at most this SH degree (default: the model's)")
     p.add_argument("--threads", type=int, default=None,
@@ -76,11 +82,21 @@ def run(args) -> int:
         backend = resolve_backend(args.backend, device)
     for w in fell_back:
         print(f"satsplat render: {w.message}", file=sys.stderr)
+    executor = None
+    if args.executor != "inprocess" or args.ray_address:
+        from ..render.executors import make_executor
+
+        executor = make_executor("ray", args.ray_address, args.workers)
     start = time.perf_counter()
-    result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
-                        model_id=file_digest(args.model), device=device, backend=backend)
+    try:
+        result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
+                            model_id=file_digest(args.model), device=device, backend=backend, executor=executor)
+    finally:
+        if executor is not None:
+            executor.close()
     took = time.perf_counter() - start
     print(f"{len(model)} Gaussians (SH degree {model.sh_degree}) from {args.model}, "
-          f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer)")
+          f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer"
+          f"{', ' + executor.name + ' executor' if executor is not None else ''})")
     print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {args.out} ({took:.1f} s)")
     return 0

@@ -64,12 +64,15 @@ def _camera_record(cam: Camera) -> dict:
 
 def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
-               progress: ProgressCallback | None = None, backend: str = "auto") -> RigRenderResult:
+               progress: ProgressCallback | None = None, backend: str = "auto", executor=None,
+               block: int = 8) -> RigRenderResult:
     """Render ``model`` from every camera into ``out_dir`` (module docstring); returns what was
     rendered and what was skipped as up to date. ``model_id`` identifies the model for the resume
     cache (pass the PLY's file digest); by default it is a digest of the tensors. ``device``: where
     to render (default: the model's device). ``backend``: the rasterizer (:mod:`.backends`; every
-    backend gives the same image, so the resume cache does not record it)."""
+    backend gives the same image, so the resume cache does not record it). ``executor``
+    (:mod:`.executors`, default in process) renders the out-of-date cameras in blocks of
+    ``block``; the images and the manifest are the same files whichever executor renders."""
     cameras = list(cameras)
     out = Path(out_dir)
     names = [output_name(c) for c in cameras]
@@ -83,15 +86,60 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     out.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out)
     result = RigRenderResult()
-    for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
+    if executor is None:
+        for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
+            fp = fingerprint(mid, _camera_record(cam), settings)
+            path = out / name
+            if manifest.is_fresh(name, fp):
+                result.skipped.append(path)
+                continue
+            _render_one(model, cam, path, background, sh_degree, backend)
+            manifest.record(name, fp)
+            result.rendered.append(path)
+        return result
+    todo = []
+    for cam, name in zip(cameras, names):
         fp = fingerprint(mid, _camera_record(cam), settings)
-        path = out / name
         if manifest.is_fresh(name, fp):
-            result.skipped.append(path)
-            continue
-        with torch.inference_mode():
-            image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend)
-        write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
-        manifest.record(name, fp)
-        result.rendered.append(path)
+            result.skipped.append(out / name)
+        else:
+            todo.append((cam, name, fp))
+    blocks = [todo[i:i + block] for i in range(0, len(todo), max(1, block))]
+    shared = (model, str(out), tuple(float(v) for v in background), sh_degree, backend)
+    done = 0
+    for names_done in track(executor.map(_render_block, shared, [[c for c, _, _ in b] for b in blocks]),
+                            total=len(blocks), desc="render", callback=_per_block(progress, blocks, len(todo))):
+        for name in names_done:  # in camera order: the manifest is the in-process run's file
+            manifest.record(name, todo[done][2], save=False)
+            result.rendered.append(out / name)
+            done += 1
+        manifest.save()
     return result
+
+
+def _per_block(progress, blocks, total):
+    """Report progress in cameras when the executor reports blocks."""
+    if progress is None:
+        return None
+    sizes = [len(b) for b in blocks]
+
+    def callback(done_blocks, _):
+        return progress(sum(sizes[:done_blocks]), total)
+    return callback
+
+
+def _render_one(model, cam, path: Path, background, sh_degree, backend) -> None:
+    with torch.inference_mode():
+        image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend)
+    write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
+
+
+def _render_block(shared, cameras) -> list[str]:
+    """One executor task: render ``cameras`` to their files (written atomically); their names."""
+    model, out, background, sh_degree, backend = shared
+    names = []
+    for cam in cameras:
+        name = output_name(cam)
+        _render_one(model, cam, Path(out) / name, background, sh_degree, backend)
+        names.append(name)
+    return names
