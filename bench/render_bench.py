@@ -293,7 +293,7 @@ def pipeline(env, device: str) -> None:
     print("\n| pipeline | impl | wall | CPU | vs numba | target | note |")
     print("|---|---|---:|---:|---:|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
-        wall, cpu, tail = _timed([sys.executable, "-m", "satsplat_addon.cli", "demo", "--out", f"{tmp}/demo"], env)
+        wall, cpu, tail = _timed([sys.executable, "-m", "satsplat_addon", "demo", "--out", f"{tmp}/demo"], env)
         target = PIPELINE_TARGETS_S["demo"]
         print(f"| satsplat demo (venv made) | auto (numba) | {wall / 60:.1f} min | {cpu / 60:.1f} min | | "
               f"{'ok' if wall <= target else 'MISSED'} (<= {target / 60:g} min with the venv) | {tail[:80]} |",
@@ -301,7 +301,7 @@ def pipeline(env, device: str) -> None:
         steps = 300
         base = None
         for impl in ("numba", "torch"):
-            cmd = [sys.executable, "-m", "satsplat_addon.cli", "train", "--scene", str(ROOT / "assets" / "default_scene"),
+            cmd = [sys.executable, "-m", "satsplat_addon", "train", "--scene", str(ROOT / "assets" / "default_scene"),
                    "--out", f"{tmp}/train_{impl}.ply", "--iterations", str(steps), "--eval-every", "0",
                    "--checkpoint-every", "0", "--backend", impl, "--device", device]
             wall, cpu, tail = _timed(cmd, env)

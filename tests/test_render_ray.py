@@ -113,3 +113,28 @@ def test_satsplat_render_executor_ray_writes_the_same_files(tmp_path, model, exe
     assert "ray executor" in capsys.readouterr().out
     assert _files(tmp_path / "ray") == _files(tmp_path / "local")
     assert ray.is_initialized()  # the CLI joined the running instance and left it running
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_experiment_on_ray_is_the_in_process_experiment_byte_for_byte(tmp_path, executor, capsys):
+    """The CI-sized experiment (12 frames x 4 renders x 4 rig methods of the unknown satellite),
+    in process and on the 2-worker instance: every file the same, results.json but for its timings."""
+    import json
+
+    runs = {}
+    for name, extra in (("local", []), ("ray", ["--executor", "ray"])):
+        out = tmp_path / name
+        assert main(["experiment", "--setting", "quick", "--out", str(out), "--scenes", str(tmp_path / "scenes")]
+                    + extra) == 0
+        runs[name] = _tree(out)
+    local, remote = runs["local"], runs["ray"]
+    assert set(local) == set(remote) and sum(k.endswith(".png") and "/renders/" in k for k in local) == 4 * 48
+    results = "unknown/results.json"
+    assert [k for k in local if local[k] != remote[k]] == [results]
+    strip = [json.loads(r[results]) for r in (local, remote)]
+    for r in strip:
+        r.pop("timings_s")
+    assert strip[0] == strip[1]

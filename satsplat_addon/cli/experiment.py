@@ -28,6 +28,11 @@ def register(sub) -> None:
     p.add_argument("--render-conf", type=float, default=0.25, help="detector threshold on the renders")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="output folder (default out/experiment/<setting>)")
+    p.add_argument("--executor", default="inprocess", choices=("inprocess", "ray"),
+                   help="ray: render the rigs in blocks of cameras as Ray tasks (pip install 'satsplat[cluster]'); "
+                        "a local Ray instance unless --ray-address")
+    p.add_argument("--ray-address", default=None, help="join this Ray cluster (host:port, or auto)")
+    p.add_argument("--workers", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
     p.set_defaults(func=run)
 
 
@@ -44,8 +49,17 @@ def run(args) -> int:
             raise SatSplatError(f"--radii must be positive, got {args.radii}")
         setting = replace(setting, radii=tuple(args.radii))
     out = Path(args.out or f"out/experiment/{setting.name}")
-    result = run_experiment(setting, out, args.detector, args.scenes, seed=args.seed, conf=args.conf,
-                            render_conf=args.render_conf)
+    executor = None
+    if args.executor != "inprocess" or args.ray_address:
+        from ..render.executors import make_executor
+
+        executor = make_executor("ray", args.ray_address, args.workers)
+    try:
+        result = run_experiment(setting, out, args.detector, args.scenes, seed=args.seed, conf=args.conf,
+                                render_conf=args.render_conf, executor=executor)
+    finally:
+        if executor is not None:
+            executor.close()
     print(table_markdown(result))
     print(f"table -> {out / 'table.md'}")
     return 0

@@ -172,8 +172,9 @@ def table_markdown(result: ExperimentResult) -> str:
 
 def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path, scenes_dir: str | Path,
                    seed: int = 0, device=None, conf: float = 0.001, render_conf: float = 0.25,
-                   catalogue: dict[str, Satellite] | None = None, log=print) -> ExperimentResult:
-    """Every satellite of ``setting`` (looked up in ``catalogue``, default :data:`SATELLITES`)."""
+                   catalogue: dict[str, Satellite] | None = None, log=print, executor=None) -> ExperimentResult:
+    """Every satellite of ``setting`` (looked up in ``catalogue``, default :data:`SATELLITES`);
+    ``executor`` (:mod:`..render.executors`, default in process) renders the rigs."""
     out, scenes_dir = Path(out), Path(scenes_dir)
     detector = Detector(detector_path, conf=conf)
     render_detector = Detector(detector_path, conf=render_conf)
@@ -190,7 +191,7 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
         ensure_model(folder, log)
         scene = load_scene(folder)
         run = run_scene(scene, detector, RunSettings(rigs=rigs, frames=setting.frames, device=device),
-                        out / sat.name, log=log, render_detector=render_detector)
+                        out / sat.name, log=log, render_detector=render_detector, executor=executor)
         if sat.tune_on is None:
             result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed)
         else:

@@ -124,10 +124,11 @@ def score_results(scene: Scene, frames: list[int], results: dict) -> dict[tuple[
 
 def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str | Path,
               progress: ProgressCallback | None = None, log=print,
-              render_detector: Detector | None = None) -> SceneRun:
+              render_detector: Detector | None = None, executor=None) -> SceneRun:
     """Run the pipeline; ``detector`` runs on the real frames (and TTA), ``render_detector``
     (default: the same) on the renders -- e.g. a low evaluation threshold for the real frames and
-    the usual inference threshold for the renders, whose boxes are the ensemble's evidence."""
+    the usual inference threshold for the renders, whose boxes are the ensemble's evidence.
+    ``executor`` (:mod:`..render.executors`, default in process) renders the rigs."""
     out = Path(out)
     render_detector = detector if render_detector is None else render_detector
     timings: dict[str, float] = {}
@@ -151,7 +152,7 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
             rig_out = out / "rigs" / cfg.key
             rig = make_rig(scene, frames, cfg, rig_out / "rig")
             renders[cfg.key] = render_and_detect(scene, model, model_id, rig, render_detector, rig_out,
-                                                 settings.device, progress)
+                                                 settings.device, progress, executor=executor)
             timings[f"render+detect {cfg.key}"] = time.perf_counter() - t
             results.update(rig_results(real, renders[cfg.key], cfg.key, settings))
             log(f"  {cfg.key}: {len(rig.cameras)} renders in {timings[f'render+detect {cfg.key}']:.0f} s")

@@ -97,11 +97,14 @@ def detect_real(scene: Scene, frames: list[int], detector: Detector, out: Path,
 
 
 def render_and_detect(scene: Scene, model, model_id: str, rig: Rig, detector: Detector, rig_out: Path,
-                      device=None, progress: ProgressCallback | None = None) -> list[list[Detections]]:
-    """Render every rig camera and detect on the renders; returns per real frame its m Detections."""
+                      device=None, progress: ProgressCallback | None = None,
+                      executor=None) -> list[list[Detections]]:
+    """Render every rig camera (on ``executor``, default in process) and detect on the renders;
+    returns per real frame its m Detections."""
     from ..render.rig_render import output_name, render_rig
 
-    render_rig(model, rig.cameras, rig_out / "renders", model_id=model_id, device=device, progress=progress)
+    render_rig(model, rig.cameras, rig_out / "renders", model_id=model_id, device=device, progress=progress,
+               executor=executor)
     paths = [rig_out / "renders" / output_name(c) for c in rig.cameras]
     dets = detect_images(detector, paths, rig_out / "detections", draw=False, progress=progress)
     return by_frame(dets, rig)
