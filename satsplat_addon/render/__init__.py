@@ -1,4 +1,4 @@
-"""The embedded 3DGS renderer: INRIA's forward pass in torch, differentiable, CPU or CUDA."""
+"""The embedded 3DGS renderer: INRIA's pass, differentiable; compiled (numba) on the CPU, torch anywhere."""
 
 from .renderer import BLOCK_SIZE, RenderOutput, render
 from .rig_render import RigRenderResult, model_digest, output_name, render_rig

@@ -1,4 +1,4 @@
-"""``render(model, camera)``: the INRIA 3DGS forward pass in torch, differentiable, any device.
+"""``render(model, camera)``: the INRIA 3DGS forward pass in torch (or numba: ``backend``), differentiable.
 
 Pipeline: :func:`.projection.project` (cull, EWA, radius, tile rectangle) -> SH colour
 (:mod:`.sh`) -> :func:`.tiles.build_pairs` (Gaussian-block pairs in depth order) ->
