@@ -258,7 +258,7 @@ def probes(fx):
     def stale_manifest_tmp(w):
         out = w / "r"
         shutil.copytree(fx["renders"], out)
-        (out / "..satsplat-manifest.k1ll3d.tmp.json").write_text("{")
+        (out / "..satsplat-manifest.k1ll3d_x.tmp.json").write_text("{")
         r = cli("render", "--model", ply, "--rig", rig, "--out", out, cwd=w)
         return (*r[:3], f"stale tmp left: {len(list(out.glob('.*tmp*')))}")
 

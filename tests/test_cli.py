@@ -55,4 +55,4 @@ def test_experiment_quick_setting_runs_on_the_embedded_scene(tmp_path, capsys):
 
 def test_experiment_refuses_bad_radii(tmp_path, capsys):
     assert main(["experiment", "--radii", "0.1", "-1", "--out", str(tmp_path / "e")]) == 2
-    assert "--radii must be positive" in capsys.readouterr().err
+    assert "argument --radii: must be a number above 0, got -1" in capsys.readouterr().err

@@ -229,7 +229,7 @@ def test_write_refuses_empty_model_and_is_atomic(tmp_path, monkeypatch):
     def fail(*args, **kwargs):  # the first row block, after the header has been written
         raise OSError("disk full")
 
-    with monkeypatch.context() as m, pytest.raises(OSError):
+    with monkeypatch.context() as m, pytest.raises(SatSplatError, match="m.ply: cannot write: disk full"):
         m.setattr(ply_module.np, "zeros", fail)
         write_ply(path, other)
     assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["m.ply"]

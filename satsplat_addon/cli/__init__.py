@@ -31,10 +31,17 @@ COMMANDS: tuple[str, ...] = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the project's error format: one line, exit 2 (``--help`` shows the usage)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="satsplat",
         description="SatSplatYOLO: 3DGS novel views + YOLO ensembling for satellite-component detection.",
     )
@@ -51,17 +58,30 @@ def main(argv: list[str] | None = None) -> int:
     # 2-core machine 5-20x slower (measured, bench/render_bench.py). A user's own setting wins.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # a usage error (one line, exit 2) or --help/--version (exit 0)
+        return e.code if isinstance(e.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except SatSplatError as e:
         if os.environ.get("SATSPLAT_DEBUG"):
             raise
-        print(f"satsplat: error: {e}", file=sys.stderr)
+        print(f"satsplat: error: {_one_line(str(e))}", file=sys.stderr)
+        return 2
+    except OSError as e:  # the file system refused (a full disk, a vanished folder): no traceback either
+        if os.environ.get("SATSPLAT_DEBUG"):
+            raise
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"satsplat: error: {where}{_one_line(e.strerror or str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("satsplat: interrupted (finished outputs are kept; run again to resume)", file=sys.stderr)
         return 130
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # python -m satsplat_addon.cli

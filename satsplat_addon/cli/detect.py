@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..detect.detector import DEFAULT_BATCH, DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DET
+from .options import fraction, integer
 
 
 def register(sub) -> None:
@@ -13,22 +14,28 @@ def register(sub) -> None:
     p.add_argument("--model", required=True, help="YOLO ONNX file (ultralytics, classic YOLOv5, or exported with NMS)")
     p.add_argument("--images", required=True, help="folder of images")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"confidence threshold (default {DEFAULT_CONF})")
-    p.add_argument("--iou", type=float, default=DEFAULT_IOU, help=f"NMS IoU threshold (default {DEFAULT_IOU})")
-    p.add_argument("--max-det", type=int, default=DEFAULT_MAX_DET, help=f"detections per image (default {DEFAULT_MAX_DET})")
-    p.add_argument("--batch", type=int, default=DEFAULT_BATCH, help=f"images per inference call (default {DEFAULT_BATCH})")
-    p.add_argument("--imgsz", type=int, nargs="+", metavar="N",
+    p.add_argument("--conf", type=fraction, default=DEFAULT_CONF, help=f"confidence threshold (default {DEFAULT_CONF})")
+    p.add_argument("--iou", type=fraction, default=DEFAULT_IOU, help=f"NMS IoU threshold (default {DEFAULT_IOU})")
+    p.add_argument("--max-det", type=integer(1, 30000, "detections"), default=DEFAULT_MAX_DET, help=f"detections per image (default {DEFAULT_MAX_DET})")
+    p.add_argument("--batch", type=integer(1, 4096, "images"), default=DEFAULT_BATCH, help=f"images per inference call (default {DEFAULT_BATCH})")
+    p.add_argument("--imgsz", type=integer(32, 8192, "pixels"), nargs="+", metavar="N",
                    help="network input size H [W] for models with a dynamic input (default: the model's metadata)")
     p.add_argument("--agnostic-nms", action="store_true", help="NMS across classes")
     p.add_argument("--no-draw", action="store_true", help="do not write images with boxes drawn")
-    p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads (default: all cores)")
+    p.add_argument("--threads", type=integer(0, 1024, "threads"), default=None, help="onnxruntime intra-op threads (default: all cores)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..detect.detector import Detector
-    from ..detect.folder import detect_folder
+    from ..detect.folder import detect_folder, list_images
+    from ..errors import SatSplatError
+    from ..io.outputs import check_output_dir
 
+    check_output_dir(args.out, "detection folder")
+    if args.imgsz and len(args.imgsz) > 2:
+        raise SatSplatError(f"--imgsz takes H or H W (pixels), got {len(args.imgsz)} numbers")
+    list_images(args.images)
     imgsz = None if not args.imgsz else (args.imgsz[0], args.imgsz[-1])
     det = Detector(args.model, conf=args.conf, iou=args.iou, max_det=args.max_det, imgsz=imgsz,
                    agnostic=args.agnostic_nms, threads=args.threads)
@@ -36,4 +43,6 @@ def run(args) -> int:
     print(f"satsplat detect: {res.images} images, {res.detected} detected, {res.skipped} up to date "
           f"(model {det.path.name}: {det.layout.kind} layout, input {det.input_hw[0]}x{det.input_hw[1]}, "
           f"classes {', '.join(det.names)}) -> {res.out_dir}")
+    if res.removed:
+        print(f"removed the outputs of {res.removed} images no longer in {args.images}")
     return 0

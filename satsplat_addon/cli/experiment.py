@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import SatSplatError
+from .options import fraction, positive, seed
 
 
 def register(sub) -> None:
@@ -20,13 +21,13 @@ def register(sub) -> None:
                    help="quick: 12 frames x 4 renders, one satellite; reduced: every frame x 8 renders; "
                         "full: every frame x 64 renders at radii 0.1, 0.5 and 1.0 (all satellites)")
     p.add_argument("--satellites", nargs="+", choices=list(SATELLITES), help="override the setting's satellites")
-    p.add_argument("--radii", nargs="+", type=float, default=None, help="override the setting's rig radii")
+    p.add_argument("--radii", nargs="+", type=positive, default=None, help="override the setting's rig radii")
     p.add_argument("--scenes", default="out/experiment/scenes",
                    help="where the satellites' scenes live or are built (the unknown one defaults to the embedded scene)")
     p.add_argument("--detector", default=str(DEFAULT_DETECTOR))
-    p.add_argument("--conf", type=float, default=0.001, help="detector threshold on the real frames")
-    p.add_argument("--render-conf", type=float, default=0.25, help="detector threshold on the renders")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--conf", type=fraction, default=0.001, help="detector threshold on the real frames")
+    p.add_argument("--render-conf", type=fraction, default=0.25, help="detector threshold on the renders")
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", default=None, help="output folder (default out/experiment/<setting>)")
     p.set_defaults(func=run)
 
@@ -34,8 +35,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
+    from ..io.outputs import check_output_dir
     from ..pipeline.experiment import SETTINGS, run_experiment, table_markdown
 
+    check_output_dir(args.scenes, "--scenes folder")
     setting = SETTINGS[args.setting]
     if args.satellites:
         setting = replace(setting, satellites=tuple(args.satellites))
@@ -43,7 +46,7 @@ def run(args) -> int:
         if any(r <= 0 for r in args.radii):
             raise SatSplatError(f"--radii must be positive, got {args.radii}")
         setting = replace(setting, radii=tuple(args.radii))
-    out = Path(args.out or f"out/experiment/{setting.name}")
+    out = check_output_dir(args.out or f"out/experiment/{setting.name}", "experiment folder")
     result = run_experiment(setting, out, args.detector, args.scenes, seed=args.seed, conf=args.conf,
                             render_conf=args.render_conf)
     print(table_markdown(result))

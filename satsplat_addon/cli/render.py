@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+from .options import integer
+
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="render a 3DGS model from every camera of a rig",
@@ -16,8 +18,8 @@ def register(sub) -> None:
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"),
                    help="auto: CUDA when torch sees a GPU, else CPU")
     p.add_argument("--background", default="0,0,0", help="background colour r,g,b in [0, 1] (default 0,0,0)")
-    p.add_argument("--sh-degree", type=int, default=None, help="use at most this SH degree (default: the model's)")
-    p.add_argument("--threads", type=int, default=None,
+    p.add_argument("--sh-degree", type=integer(0, 3), default=None, help="use at most this SH degree (default: the model's)")
+    p.add_argument("--threads", type=integer(1, 1024, "threads"), default=None,
                    help="CPU threads for torch (default: torch's choice; 1 can be faster on a busy machine)")
     p.set_defaults(func=run)
 
@@ -52,9 +54,11 @@ def run(args) -> int:
     from ..errors import SatSplatError
     from ..gaussians import read_ply
     from ..io.cache import file_digest
+    from ..io.outputs import check_output_dir
     from ..poses import load_poses
     from ..render.rig_render import render_rig
 
+    check_output_dir(args.out, "render folder")
     background = parse_background(args.background)
     device = pick_device(args.device)
     if args.threads is not None:
@@ -67,9 +71,11 @@ def run(args) -> int:
     poses = load_poses(args.rig)
     start = time.perf_counter()
     result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
-                        model_id=file_digest(args.model), device=device)
+                        model_id=file_digest(args.model), device=device, prune=True)
     took = time.perf_counter() - start
     print(f"{len(model)} Gaussians (SH degree {model.sh_degree}) from {args.model}, "
           f"{len(poses.cameras)} cameras from {poses.source}, on {device}")
     print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {args.out} ({took:.1f} s)")
+    if result.removed:
+        print(f"removed {len(result.removed)} renders of cameras no longer in the rig")
     return 0

@@ -6,6 +6,8 @@ from pathlib import Path
 
 from ..assets import DEFAULT_DETECTOR
 from ..torch_env import resolve_device
+from .options import count, fraction, integer, positive, seed
+from .rig import M_MAX
 
 
 def add_run_arguments(p, scene_default=None) -> None:
@@ -17,21 +19,21 @@ def add_run_arguments(p, scene_default=None) -> None:
     p.add_argument("--model", help="3DGS model (default: SCENE/gaussians.ply)")
     p.add_argument("--detector", default=str(DEFAULT_DETECTOR), help="YOLO ONNX model (default: the shipped one)")
     p.add_argument("--rig", nargs="+", default=["spherical-fibonacci"], choices=METHODS, help="rig method(s)")
-    p.add_argument("--radius", nargs="+", type=float, default=[0.1],
+    p.add_argument("--radius", nargs="+", type=positive, default=[0.1],
                    help="rig radius/radii as a fraction of the mean camera distance to the attention centre")
-    p.add_argument("--m", type=int, default=8, help="novel cameras per real camera")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--frames", type=int, help="use this many evenly spaced frames (default: all)")
+    p.add_argument("--m", type=integer(1, M_MAX, "cameras"), default=8, help="novel cameras per real camera")
+    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--frames", type=count, help="use this many evenly spaced frames (default: all)")
     p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS,
                    help="ensemble methods to run and compare")
     p.add_argument("--params", help="JSON file of ensemble parameters (e.g. tuned by `satsplat experiment`)")
-    p.add_argument("--conf", type=float, default=0.001,
+    p.add_argument("--conf", type=fraction, default=0.001,
                    help="detector confidence threshold on the real frames (default 0.001, as for evaluation)")
-    p.add_argument("--render-conf", type=float, default=0.25,
+    p.add_argument("--render-conf", type=fraction, default=0.25,
                    help="detector confidence threshold on the renders, the ensemble's evidence (default 0.25)")
-    p.add_argument("--iou", type=float, default=0.7, help="detector NMS IoU threshold")
+    p.add_argument("--iou", type=fraction, default=0.7, help="detector NMS IoU threshold")
     p.add_argument("--device", choices=["cpu", "cuda", "auto"], default="auto", help="renderer device")
-    p.add_argument("--report-frames", type=int, default=4, help="frames drawn in the report")
+    p.add_argument("--report-frames", type=integer(0, 10_000, "frames"), default=4, help="frames drawn in the report")
 
 
 def register(sub) -> None:
@@ -55,9 +57,11 @@ def settings_from_args(args):
 
 def run(args) -> int:
     from ..detect import Detector
+    from ..io.outputs import check_output_dir
     from ..pipeline import load_scene, run_scene
     from ..pipeline.report import metrics_table, write_report
 
+    check_output_dir(args.out, "run folder")
     scene = load_scene(args.scene, args.model)
     detector = Detector(args.detector, conf=args.conf, iou=args.iou)
     render_detector = Detector(args.detector, conf=args.render_conf, iou=args.iou)

@@ -14,22 +14,26 @@ from ..synth.capture import TRAJECTORIES
 from ..synth.families import FAMILIES
 from ..synth.labels import LabelRules
 from ..synth.options import SUN_CHOICES, dataset_spec_from_options, scene_spec_from_options
+from .options import count, fraction, integer, number, seed
+
+_PIXELS = integer(8, 16384, "pixels")
+_ANGLE = number(-360.0, 360.0, "degrees")
 
 
 def _render_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("rendering (Cycles, CPU)")
-    g.add_argument("--width", type=int, default=320, help="image width in pixels (default 320)")
-    g.add_argument("--height", type=int, default=240, help="image height in pixels (default 240)")
-    g.add_argument("--samples", type=int, default=None, help="Cycles samples per pixel (default 16, denoised)")
+    g.add_argument("--width", type=_PIXELS, default=320, help="image width in pixels (default 320)")
+    g.add_argument("--height", type=_PIXELS, default=240, help="image height in pixels (default 240)")
+    g.add_argument("--samples", type=integer(1, 65536, "samples"), default=None, help="Cycles samples per pixel (default 16, denoised)")
     g.add_argument("--no-denoise", dest="denoise", action="store_false", help="turn OpenImageDenoise off")
-    g.add_argument("--threads", type=int, default=0, help="render threads (default 0: one per CPU core)")
-    g.add_argument("--noise", type=float, default=0.0, help="camera noise: read-noise sigma in 8-bit levels")
-    g.add_argument("--fov", type=float, default=45.0, help="horizontal field of view in degrees (default 45)")
+    g.add_argument("--threads", type=integer(0, 1024, "threads"), default=0, help="render threads (default 0: one per CPU core)")
+    g.add_argument("--noise", type=number(0.0, 255.0, "8-bit levels"), default=0.0, help="camera noise: read-noise sigma in 8-bit levels")
+    g.add_argument("--fov", type=number(0.0, 180.0, "degrees", open_lo=True, open_hi=True), default=45.0, help="horizontal field of view in degrees (default 45)")
     g = p.add_argument_group("labels")
     rules = LabelRules()
-    g.add_argument("--min-visible", type=float, default=None,
+    g.add_argument("--min-visible", type=fraction, default=None,
                    help=f"drop parts with less of their silhouette visible (default {rules.min_visible_fraction})")
-    g.add_argument("--min-size", type=float, default=None,
+    g.add_argument("--min-size", type=number(0.0, None, "pixels"), default=None,
                    help=f"drop boxes with a side under this many px (default {rules.min_size_px:g})")
 
 
@@ -40,32 +44,32 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help="rebuild the scene a scene.json describes (its spec; the other options are ignored)")
     g = p.add_argument_group("target (default: the project's default scene)")
     g.add_argument("--family", choices=sorted(FAMILIES), default=None, help="design family (default unknown)")
-    g.add_argument("--seed", type=int, default=None, help="design seed (default 6)")
+    g.add_argument("--seed", type=seed, default=None, help="design seed (default 6)")
     g.add_argument("--cad", default=None, help="a CAD model (.glb/.gltf/.blend) instead of a procedural design")
     g.add_argument("--labels", default=None, help="the CAD model's label map (JSON: object name -> class or null)")
     g.add_argument("--design", default=None,
                    help="a design JSON (or a scene.json / dataset design record) instead of --family/--seed")
     g = p.add_argument_group("capture")
     g.add_argument("--trajectory", choices=TRAJECTORIES, default="circumnavigation")
-    g.add_argument("--frames", type=int, default=84, help="number of views (default 84)")
-    g.add_argument("--range", dest="range_m", type=float, default=None,
+    g.add_argument("--frames", type=integer(1, 100_000, "views"), default=84, help="number of views (default 84)")
+    g.add_argument("--range", dest="range_m", type=number(0.0, None, "metres", open_lo=True), default=None,
                    help="camera range in metres (default: from the target's size)")
-    g.add_argument("--elevation-amplitude", type=float, default=30.0,
+    g.add_argument("--elevation-amplitude", type=number(0.0, 90.0, "degrees"), default=30.0,
                    help="circumnavigation: elevation swing in degrees (default 30)")
-    g.add_argument("--yaw-step", type=float, default=5.0, help="orion: target yaw step in degrees (default 5)")
-    g.add_argument("--altitude-km", type=float, default=500.0, help="cw-*: target orbit altitude (default 500 km)")
-    g.add_argument("--motion-blur", type=float, default=0.0,
+    g.add_argument("--yaw-step", type=_ANGLE, default=5.0, help="orion: target yaw step in degrees (default 5)")
+    g.add_argument("--altitude-km", type=number(0.0, None, "km", open_lo=True), default=500.0, help="cw-*: target orbit altitude (default 500 km)")
+    g.add_argument("--motion-blur", type=number(0.0, 1.0, "a fraction of the frame-to-frame motion"), default=0.0,
                    help="shutter as a fraction of the frame-to-frame camera motion (default 0: off)")
     g = p.add_argument_group("lighting")
     g.add_argument("--sun", choices=SUN_CHOICES, default="fixed",
                    help="fixed in the target frame, relative to each camera, or full (behind the camera)")
-    g.add_argument("--sun-azimuth", type=float, default=None, help="degrees (default 35)")
-    g.add_argument("--sun-elevation", type=float, default=None, help="degrees (default 25)")
-    g.add_argument("--sun-strength", type=float, default=None, help="sun irradiance, Blender units (default 4; full 6)")
-    g.add_argument("--earth-albedo", type=float, default=None, help="Earth-albedo fill strength (default 0.4; 0 off)")
+    g.add_argument("--sun-azimuth", type=_ANGLE, default=None, help="degrees (default 35)")
+    g.add_argument("--sun-elevation", type=number(-90.0, 90.0, "degrees"), default=None, help="degrees (default 25)")
+    g.add_argument("--sun-strength", type=number(0.0, 1e6, "Blender units"), default=None, help="sun irradiance, Blender units (default 4; full 6)")
+    g.add_argument("--earth-albedo", type=number(0.0, 1e6, "Blender units"), default=None, help="Earth-albedo fill strength (default 0.4; 0 off)")
     g.add_argument("--stars", action="store_true", help="a star field in the background")
-    p.add_argument("--points-per-frame", type=int, default=1500, help="points3D sampled per frame (default 1500)")
-    p.add_argument("--scene-seed", type=int, default=0, help="seed of the noise, points and stars (default 0)")
+    p.add_argument("--points-per-frame", type=integer(1, 10_000_000, "points"), default=1500, help="points3D sampled per frame (default 1500)")
+    p.add_argument("--scene-seed", type=seed, default=0, help="seed of the noise, points and stars (default 0)")
     _render_arguments(p)
 
 
@@ -82,10 +86,10 @@ def scene_options(args: argparse.Namespace) -> dict:
 def add_dataset_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output dataset folder")
     p.add_argument("--family", choices=sorted(FAMILIES), default="known", help="design family (default known)")
-    p.add_argument("--designs", type=int, default=100, help="number of spacecraft designs (default 100)")
-    p.add_argument("--views-per-design", type=int, default=10, help="random views per design (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="dataset seed (design i has seed seed*1e6 + i)")
-    p.add_argument("--val-fraction", type=float, default=0.2, help="fraction of DESIGNS in val (default 0.2)")
+    p.add_argument("--designs", type=count, default=100, help="number of spacecraft designs (default 100)")
+    p.add_argument("--views-per-design", type=count, default=10, help="random views per design (default 10)")
+    p.add_argument("--seed", type=seed, default=0, help="dataset seed (design i has seed seed*1e6 + i)")
+    p.add_argument("--val-fraction", type=number(0.0, 1.0, open_hi=True), default=0.2, help="fraction of DESIGNS in val (default 0.2)")
     _render_arguments(p)
 
 
@@ -108,7 +112,9 @@ def _run_scene(args) -> int:
     from ..synth.scene_builder import build_scene
 
     from ..synth.scene_spec import read_scene_spec
+    from ..io.outputs import check_output_dir
 
+    check_output_dir(args.out, "scene folder")
     spec = read_scene_spec(args.from_scene) if args.from_scene else scene_spec_from_options(**scene_options(args))
     res = build_scene(spec, args.out, make_renderer, progress=_log_progress("synth scene"))
     per = f"{sum(res.render_seconds) / len(res.render_seconds):.2f} s/frame" if res.render_seconds else "nothing to render"
@@ -120,7 +126,9 @@ def _run_scene(args) -> int:
 def _run_dataset(args) -> int:
     from ..blender.synth.renderer import make_renderer
     from ..synth.dataset import build_dataset
+    from ..io.outputs import check_output_dir
 
+    check_output_dir(args.out, "dataset folder")
     spec = dataset_spec_from_options(args.family, args.designs, args.views_per_design, args.seed, args.val_fraction,
                                      args.width, args.height, args.samples, args.denoise, args.threads, args.noise,
                                      args.min_visible, args.min_size, args.fov)

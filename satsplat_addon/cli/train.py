@@ -1,7 +1,8 @@
 """``satsplat train``: posed images -> 3DGS model (.ply), with every trainer knob as an option.
 
 Writes OUT (INRIA .ply), OUT's ``.train.json`` log and ``.ckpt.pt`` checkpoint beside it.
-``--resume`` continues from that checkpoint with its settings (options given again override).
+A rerun continues from that checkpoint with its settings (options given again override), as
+``--resume`` does; ``--restart`` starts from step 0 and overwrites it.
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from __future__ import annotations
 import argparse
 from dataclasses import MISSING, fields
 from pathlib import Path
+
+from .options import number
 
 
 def _add_config_options(p: argparse.ArgumentParser) -> None:
@@ -25,7 +28,9 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
         if isinstance(default, bool):
             g.add_argument(flag, action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(default, tuple):
-            g.add_argument(flag, type=float, nargs=f.metadata.get("nargs", len(default)), metavar="V", **kw)
+            g.add_argument(flag, type=number(), nargs=f.metadata.get("nargs", len(default)), metavar="V", **kw)
+        elif isinstance(default, float):
+            g.add_argument(flag, type=number(), **kw)  # finite; the ranges are TrainConfig's
         else:
             g.add_argument(flag, type=type(default), **kw)
 
@@ -40,7 +45,11 @@ def register(sub) -> None:
                         "or a transforms.json")
     p.add_argument("--images", help="image folder (default: the one the poses name, e.g. scene/images)")
     p.add_argument("--out", required=True, help="output .ply")
-    p.add_argument("--resume", action="store_true", help="continue from OUT's checkpoint")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true",
+                      help="continue from OUT's checkpoint (the default when it exists; an error when it does not)")
+    mode.add_argument("--restart", action="store_true",
+                      help="start from step 0 even if OUT's checkpoint exists (it is overwritten)")
     p.add_argument("--checkpoint", help="checkpoint file (default: OUT with .ckpt.pt)")
     p.add_argument("--log", help="JSON training log (default: OUT with .train.json)")
     p.add_argument("--eval-dir", help="write the final held-out renders into this folder")
@@ -68,13 +77,25 @@ def _settings(args) -> dict:
 
 
 def run(args) -> int:
+    from ..io.outputs import check_output_dir, check_output_file
     from ..train import TrainConfig, train
-    from ..train.trainer import default_paths, resume_config
+    from ..train.checkpoint import load_checkpoint
+    from ..train.trainer import default_paths
 
+    ckpt_default, log_default = default_paths(args.out)
+    ckpt = Path(args.checkpoint) if args.checkpoint else ckpt_default
+    check_output_file(args.out, "output model")
+    check_output_file(ckpt, "checkpoint")
+    check_output_file(Path(args.log) if args.log else log_default, "training log")
+    if args.eval_dir:
+        check_output_dir(args.eval_dir, "--eval-dir folder")
     settings = _settings(args)
-    if args.resume:
-        ckpt = Path(args.checkpoint) if args.checkpoint else default_paths(args.out)[0]
-        cfg = resume_config(ckpt, **settings)
+    resume = args.resume or (ckpt.exists() and not args.restart)
+    if resume:
+        state = load_checkpoint(ckpt)
+        cfg = TrainConfig.from_json(state["config"], **settings)
+        if not args.resume:
+            print(f"resuming from step {int(state['step'])} of {ckpt} (--restart starts over)", flush=True)
     else:
         cfg = TrainConfig.from_json({}, **settings)
 
@@ -83,7 +104,7 @@ def run(args) -> int:
         print(f"step {step:6d}  {train_s:7.1f} s  held-out PSNR {res.psnr:.2f} dB  SSIM {res.ssim:.4f}{lp}  "
               f"void alpha {res.void_alpha:.4f}", flush=True)
 
-    result = train(args.scene, args.out, cfg, image_dir=args.images, resume=args.resume,
+    result = train(args.scene, args.out, cfg, image_dir=args.images, resume=resume,
                    checkpoint_path=args.checkpoint, log_path=args.log, on_eval=on_eval,
                    progress_disable=True if args.quiet else None, eval_dir=args.eval_dir)
     f = result.final

@@ -39,10 +39,17 @@ def read_rgb8(path: str | os.PathLike) -> np.ndarray:
     import cv2
 
     path = Path(path)
+    if path.is_dir():
+        raise SatSplatError("is a folder, not an image file", path)
     if not path.is_file():
         raise SatSplatError("image file not found", path)
-    data = np.fromfile(path, dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as e:
+        raise SatSplatError(f"cannot read image: {e.strerror}", path) from None
+    if data.size == 0:
+        raise SatSplatError("the image file is empty (0 bytes)", path)
+    img = cv2.imdecode(data, cv2.IMREAD_COLOR)
     if img is None:
         raise SatSplatError("not a readable image (corrupt or unsupported format)", path)
     return np.ascontiguousarray(img[..., ::-1])

@@ -36,6 +36,7 @@ class FolderRun:
     detected: int
     skipped: int
     out_dir: Path
+    removed: int = 0  # images whose outputs were removed because the image is gone
 
 
 def list_images(folder: str | os.PathLike) -> list[Path]:
@@ -71,8 +72,14 @@ def result_record(image_name: str, width: int, height: int, detector: Detector, 
 def detect_folder(detector: Detector, images_dir: str | os.PathLike, out_dir: str | os.PathLike,
                   batch: int = DEFAULT_BATCH, draw: bool = True,
                   progress: ProgressCallback | None = None) -> FolderRun:
-    """Run ``detector`` on every image in ``images_dir``; write results under ``out_dir`` (see module doc)."""
-    return detect_files(detector, list_images(images_dir), out_dir, batch, draw, progress)
+    """Run ``detector`` on every image in ``images_dir``; write results under ``out_dir`` (see module doc).
+    The outputs of images no longer in the folder are removed (``FolderRun.removed`` counts them)."""
+    files = list_images(images_dir)
+    res = detect_files(detector, files, out_dir, batch, draw, progress)
+    keep = {n for f in files for n in _output_names(f.stem, True)}
+    manifest = Manifest(out_dir)
+    removed = manifest.forget(sorted(set(manifest.names()) - keep))
+    return FolderRun(res.images, res.detected, res.skipped, res.out_dir, len({Path(n).stem for n in removed}))
 
 
 def detect_files(detector: Detector, files, out_dir: str | os.PathLike, batch: int = DEFAULT_BATCH,
@@ -81,8 +88,9 @@ def detect_files(detector: Detector, files, out_dir: str | os.PathLike, batch: i
     files = [Path(f) for f in files]
     if len({f.stem for f in files}) != len(files):
         raise SatSplatError("two images share a file stem; their outputs would collide", out_dir)
+    if batch < 1:
+        raise SatSplatError(f"the batch size must be at least 1 image, got {batch}")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out_dir)
     settings = detector.settings()
     todo = []

@@ -56,6 +56,10 @@ def _rest_names(path: Path, names: set[str]) -> tuple[int, list[str]]:
     raise SatSplatError(f"{m} f_rest properties match no SH degree 0..3 (expected 0, 9, 24 or 45)", path)
 
 
+#: Larger log-scales overflow the renderer's float32 covariances (measured: blank at 25).
+MAX_LOG_SCALE = 20.0
+
+
 def read_ply(path: str | os.PathLike, dtype: torch.dtype = torch.float32, device=None) -> GaussianModel:
     """Read an INRIA-layout 3DGS ``.ply`` into a :class:`GaussianModel` (raw parameters)."""
     path = Path(path)
@@ -93,6 +97,12 @@ def read_ply(path: str | os.PathLike, dtype: torch.dtype = torch.float32, device
         g, kk, c = (int(v[0]) for v in np.nonzero(bad))
         raise SatSplatError(f"property 'f_rest_{c * k + kk}' has NaN or infinite values "
                             f"({int(bad.any(axis=(1, 2)).sum())} Gaussians affected, first {g})", path)
+    big = out["log_scales"] > MAX_LOG_SCALE
+    if big.any():
+        raise SatSplatError(f"{int(big.any(axis=1).sum())} Gaussians have log-scales above {MAX_LOG_SCALE:g} "
+                            f"(up to {float(out['log_scales'].max()):.4g}; e^{MAX_LOG_SCALE:g} is already "
+                            f"{np.exp(MAX_LOG_SCALE):.1e} world units): they would render the model blank. "
+                            "Are the scales stored linear instead of as natural logarithms?", path)
     model = GaussianModel(
         means=torch.from_numpy(out["means"]), f_dc=torch.from_numpy(out["f_dc"]),
         f_rest=torch.from_numpy(f_rest), opacity=torch.from_numpy(out["opacity"][:, 0]),

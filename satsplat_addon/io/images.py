@@ -41,11 +41,19 @@ def read_image(path: str | os.PathLike, with_alpha: bool = False):
     """Read an image as RGB float32 in [0,1] (HxWx3); with ``with_alpha`` also return alpha (HxW or None)."""
     import cv2
 
-    data = np.fromfile(path, dtype=np.uint8) if Path(path).exists() else None
-    if data is None:
+    p = Path(path)
+    if p.is_dir():
+        raise SatSplatError("is a folder, not an image file", path)
+    if not p.exists():
         raise SatSplatError("image file not found", path)
+    try:
+        data = np.fromfile(p, dtype=np.uint8)
+    except OSError as e:
+        raise SatSplatError(f"cannot read image: {e.strerror}", path) from None
+    if data.size == 0:
+        raise SatSplatError("the image file is empty (0 bytes)", path)
     img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
-    if img is None:
+    if img is None or img.size == 0:
         raise SatSplatError("not a readable image (corrupt or unsupported format)", path)
     if img.dtype == np.uint16:
         img = (img / 257.0).astype(np.uint8)

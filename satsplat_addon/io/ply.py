@@ -42,6 +42,7 @@ class VertexData:
     count: int
     dtype: np.dtype
     offset: int
+    after: int | None = 0  # bytes of the elements after the vertex rows (None: unknown, list properties)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -96,7 +97,7 @@ def vertex_data(path: str | os.PathLike) -> VertexData:
     fmt, elements, header_len = parse_header(path)
     endian = "<" if fmt == "binary_little_endian" else ">"
     skip = 0
-    for el in elements:
+    for index, el in enumerate(elements):
         lists = [name for name, code in el.properties if code is None]
         if el.name == "vertex":
             if lists:
@@ -106,7 +107,10 @@ def vertex_data(path: str | os.PathLike) -> VertexData:
             if dup:
                 raise SatSplatError(f"vertex element declares properties twice: {dup}", path)
             dtype = np.dtype([(name, endian + code) for name, code in el.properties])
-            return VertexData(path, el.count, dtype, header_len + skip)
+            later = elements[index + 1:]
+            after = (None if any(code is None for e in later for _, code in e.properties)
+                     else sum(e.count * sum(np.dtype(c).itemsize for _, c in e.properties) for e in later))
+            return VertexData(path, el.count, dtype, header_len + skip, after)
         if lists:
             raise SatSplatError(f"element {el.name!r} with list properties comes before 'vertex'; "
                                 "cannot locate the vertex data", path)
@@ -120,4 +124,9 @@ def map_vertices(vd: VertexData, what: str = "vertices") -> np.memmap:
     size = vd.path.stat().st_size
     if size < need:
         raise SatSplatError(f"truncated PLY: {vd.count} {what} need {need} bytes, the file has {size}", vd.path)
+    if vd.after is not None and size != need + vd.after:
+        extra = size - need - vd.after
+        raise SatSplatError(f"the header declares {vd.count} {what} but the file holds {extra} more bytes "
+                            f"({extra / vd.dtype.itemsize:g} more rows): a wrong vertex count or a damaged "
+                            "file", vd.path)
     return np.memmap(vd.path, dtype=vd.dtype, mode="r", offset=vd.offset, shape=(vd.count,))

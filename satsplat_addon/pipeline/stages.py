@@ -55,7 +55,10 @@ class RigConfig:
 def scene_attention(scene: Scene):
     """The attention centre of the whole orbit (all the scene's cameras, not only the selected frames)."""
     cams = scene.cameras
-    return attention_centre([c.center for c in cams], [c.forward for c in cams], names=[c.name for c in cams])
+    try:
+        return attention_centre([c.center for c in cams], [c.forward for c in cams], names=[c.name for c in cams])
+    except SatSplatError as e:
+        raise (SatSplatError(str(e), scene.poses.source) if e.path is None else e) from None
 
 
 def make_rig(scene: Scene, frames: list[int], cfg: RigConfig, out_dir: Path) -> Rig:

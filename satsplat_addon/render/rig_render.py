@@ -33,6 +33,7 @@ RENDERER_VERSION = "inria-1"
 class RigRenderResult:
     rendered: list[Path] = field(default_factory=list)
     skipped: list[Path] = field(default_factory=list)  # already up to date
+    removed: list[str] = field(default_factory=list)  # renders of cameras no longer asked for (``prune``)
 
     @property
     def paths(self) -> list[Path]:
@@ -64,11 +65,12 @@ def _camera_record(cam: Camera) -> dict:
 
 def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
-               progress: ProgressCallback | None = None) -> RigRenderResult:
+               progress: ProgressCallback | None = None, prune: bool = False) -> RigRenderResult:
     """Render ``model`` from every camera into ``out_dir`` (module docstring); returns what was
     rendered and what was skipped as up to date. ``model_id`` identifies the model for the resume
     cache (pass the PLY's file digest); by default it is a digest of the tensors. ``device``: where
-    to render (default: the model's device)."""
+    to render (default: the model's device). ``prune``: remove the recorded renders of cameras that
+    are not in ``cameras`` (the folder then holds this rig's renders only)."""
     cameras = list(cameras)
     out = Path(out_dir)
     names = [output_name(c) for c in cameras]
@@ -82,6 +84,8 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     out.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out)
     result = RigRenderResult()
+    if prune:
+        result.removed = manifest.forget(sorted(set(manifest.names()) - set(names)))
     for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
         fp = fingerprint(mid, _camera_record(cam), settings)
         path = out / name

@@ -15,15 +15,27 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SatSplatError
-from ..io.atomic import read_json, write_json
+from ..io.atomic import atomic_dir, read_json, write_json
+from ..io.outputs import check_output_dir
 from ..poses import load_poses, write_colmap_text, write_transforms_json
 from .rigs import Rig
 
 RIG_JSON = "rig.json"
 
 
-def write_rig(out_dir: str | Path, rig: Rig, real_cameras, extra: dict | None = None) -> Path:
-    out = Path(out_dir)
+def write_rig(out_dir: str | Path, rig: Rig, real_cameras, extra: dict | None = None, also=None) -> Path:
+    """Write the rig folder as a whole: built in a temporary sibling, then swapped in, so a failed
+    or killed write leaves the old rig (never a mix of two). ``also(folder)`` adds files (a plot)
+    to the new folder before the swap."""
+    out = check_output_dir(out_dir, "rig folder", marker=RIG_JSON)
+    with atomic_dir(out) as tmp:
+        _write_rig_files(tmp, rig, real_cameras, extra)
+        if also is not None:
+            also(tmp)
+    return out
+
+
+def _write_rig_files(out: Path, rig: Rig, real_cameras, extra: dict | None) -> None:
     write_colmap_text(out / "sparse" / "0", rig.cameras)
     write_transforms_json(out / "transforms.json", rig.cameras)
     meta = {
@@ -38,7 +50,6 @@ def write_rig(out_dir: str | Path, rig: Rig, real_cameras, extra: dict | None = 
     if extra:
         meta.update(extra)
     write_json(out / RIG_JSON, meta)
-    return out
 
 
 def read_rig(rig_dir: str | Path) -> Rig:

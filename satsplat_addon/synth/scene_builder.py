@@ -37,6 +37,7 @@ from ..io.cache import Manifest, file_digest, fingerprint
 from ..io.images import write_image
 from ..io.progress import ProgressCallback, track
 from ..poses import write_colmap_text, write_transforms_json
+from .cad_file import check_cad_file
 from .capture import capture_cameras
 from .design import SpacecraftDesign
 from .families import get_family
@@ -80,6 +81,7 @@ def _target_record(spec: SceneSpec) -> tuple[dict, SpacecraftDesign | None]:
     for path, what in ((t.cad_path, "CAD model"), (t.labels_path, "label map")):
         if not Path(path).is_file():
             raise SatSplatError(f"{what} not found", path)
+    check_cad_file(t.cad_path)
     return {"kind": "cad", "cad_path": str(Path(t.cad_path).resolve()), "cad_sha256": file_digest(t.cad_path),
             "labels_path": str(Path(t.labels_path).resolve()), "labels_sha256": file_digest(t.labels_path)}, None
 
@@ -107,8 +109,8 @@ def build_scene(spec: SceneSpec, out_dir, make_renderer: RendererFactory, progre
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     target_rec, design = _target_record(spec)
+    out.mkdir(parents=True, exist_ok=True)
     cache = out / ".synth"
     renderer: SceneRenderer | None = None
 
@@ -153,8 +155,10 @@ def build_scene(spec: SceneSpec, out_dir, make_renderer: RendererFactory, progre
                              None if motion_to is None else [motion_to.R, motion_to.t])
             rec_path = cache / f"{stem}.npz"
             label_path = out / "labels" / f"{stem}.txt"
-            if manifest.is_fresh(f"images/{cam.name}", fp) and rec_path.exists() and label_path.exists():
-                labels, xyz, rgb, secs = _load_record(rec_path)
+            names = (f"images/{cam.name}", f"labels/{stem}.txt", f".synth/{stem}.npz")
+            kept = _kept_frame(manifest, out, names, fp, rec_path)
+            if kept is not None:
+                labels, xyz, rgb, secs = kept
                 reused += 1
             else:
                 r = get_renderer()
@@ -173,7 +177,9 @@ def build_scene(spec: SceneSpec, out_dir, make_renderer: RendererFactory, progre
                 write_image(out / "images" / cam.name, image)
                 write_yolo(label_path, to_detections(labels), W, H)
                 _save_record(rec_path, labels, xyz, rgb, secs)
-                manifest.record(f"images/{cam.name}", fp)
+                for n in names:
+                    manifest.record(n, fp, save=False)
+                manifest.save()
                 rendered += 1
             frames.append((cam, labels, xyz, rgb, secs))
         info = dict(info or {})
@@ -189,6 +195,20 @@ def build_scene(spec: SceneSpec, out_dir, make_renderer: RendererFactory, progre
     finally:
         if renderer is not None:
             renderer.close()
+
+
+def _kept_frame(manifest: Manifest, out: Path, names, fp: str, rec_path: Path):
+    """The stored frame when its image, label file and record are whole and made from ``fp``
+    (the label file and record of earlier versions, unrecorded, must at least exist and load)."""
+    if not manifest.is_fresh(names[0], fp):
+        return None
+    for n in names[1:]:
+        if not (manifest.is_fresh(n, fp) if n in manifest else (out / n).is_file()):
+            return None
+    try:
+        return _load_record(rec_path)
+    except Exception:  # a damaged record (any numpy/zip error) is redone
+        return None
 
 
 def _write_aggregates(out: Path, spec: SceneSpec, target_rec: dict, instances, cameras, capture_meta: dict,

@@ -17,6 +17,37 @@ def _k(default, help: str, **kw):
     return field(default=default, metadata={"help": help, **kw})
 
 
+def _type_problems(cfg) -> list[str]:
+    """Each setting has its default's type (an int field takes a whole number, a float field any
+    finite number, a bool field true/false, the background three numbers)."""
+    import math
+
+    problems = []
+    for f in fields(cfg):
+        v, default = getattr(cfg, f.name), f.default
+        if isinstance(default, bool):
+            ok = isinstance(v, bool)
+            want = "true or false"
+        elif isinstance(default, int):
+            ok = isinstance(v, int) and not isinstance(v, bool)
+            want = "a whole number"
+        elif isinstance(default, float):
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            want = "a finite number"
+            if ok:
+                setattr(cfg, f.name, float(v))
+        elif isinstance(default, str):
+            ok = isinstance(v, str)
+            want = "a string"
+        else:  # the background
+            ok = (isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                       and math.isfinite(x) for x in v))
+            want = "a list of finite numbers"
+        if not ok:
+            problems.append(f"{f.name} must be {want} (got {v!r})")
+    return problems
+
+
 @dataclass
 class TrainConfig:
     # ---------------------------------------------------------------- run
@@ -82,8 +113,16 @@ class TrainConfig:
                                 "NCHW -> distance); default: the lpips package if its weights are already on disk")
 
     def __post_init__(self) -> None:
+        problems = _type_problems(self)
+        if problems:
+            raise SatSplatError("invalid training settings: " + "; ".join(problems))
         self.background = tuple(float(v) for v in self.background)
-        problems = []
+        for name in ("position_lr_init", "position_lr_final", "position_lr_delay_mult", "feature_lr", "opacity_lr",
+                     "scaling_lr", "rotation_lr", "adam_eps", "densify_grad_threshold", "percent_dense",
+                     "min_opacity", "max_screen_size", "max_world_size", "void_alpha_weight", "void_threshold",
+                     "bound_scale", "position_lr_delay_steps", "densify_from", "densify_until"):
+            if getattr(self, name) < 0:
+                problems.append(f"{name} must be >= 0 (got {getattr(self, name)})")
         if self.iterations < 1:
             problems.append("iterations must be >= 1")
         if len(self.background) != 3 or not all(0.0 <= v <= 1.0 for v in self.background):
