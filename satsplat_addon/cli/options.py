@@ -42,6 +42,7 @@ def integer(lo: int | None = None, hi: int | None = None, unit: str = ""):
         return v
 
     parse.__name__ = "integer"
+    parse.lo, parse.hi, parse.open_lo, parse.open_hi = lo, hi, False, False
     return parse
 
 
@@ -64,6 +65,7 @@ def number(lo: float | None = None, hi: float | None = None, unit: str = "", ope
         return v
 
     parse.__name__ = "number"
+    parse.lo, parse.hi, parse.open_lo, parse.open_hi = lo, hi, open_lo, open_hi
     return parse
 
 

@@ -8,7 +8,6 @@ same through pycolmap and writes binary models.
 
 from __future__ import annotations
 
-import os
 
 import struct
 from dataclasses import dataclass, field
@@ -95,7 +94,11 @@ def _data_lines(path: Path):
         raise SatSplatError(f"cannot read: {e.strerror}", path) from None
     except UnicodeDecodeError:
         raise SatSplatError("not a text file (is this a binary model named .txt?)", path) from None
-    return text.splitlines()
+    lines = text.splitlines()
+    if text and text[-1] not in "\r\n" and lines[-1].strip() and not lines[-1].lstrip().startswith("#"):
+        raise SatSplatError(f"the last line ({lines[-1][-40:]!r}) has no newline: the file looks truncated "
+                            "(add the newline if the line is complete)", f"{path}:{len(lines)}")
+    return lines
 
 
 def read_cameras_text(path: Path) -> dict[int, ColmapCamera]:
@@ -141,9 +144,6 @@ def read_images_text(path: Path) -> list[ColmapImage]:
             raise SatSplatError(f"malformed image line {line!r}", f"{path}:{no}") from None
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(t))):
             raise SatSplatError(f"image {name!r} has a NaN or infinite pose", f"{path}:{no}")
-        last = i >= len(lines) or (i == len(lines) - 1 and lines[i].strip())
-        if last and not _ends_with_newline(path):
-            raise SatSplatError(f"the file ends inside the entry of image {name!r} (truncated?)", f"{path}:{no}")
         if i < len(lines) and len(lines[i].split()) % 3:
             raise SatSplatError(f"the POINTS2D line of image {name!r} is not (x, y, point id) triples "
                                 "(truncated or damaged)", f"{path}:{i + 1}")
@@ -151,14 +151,6 @@ def read_images_text(path: Path) -> list[ColmapImage]:
         i += 1  # skip the POINTS2D line
     return images
 
-
-def _ends_with_newline(path: Path) -> bool:
-    with open(path, "rb") as f:
-        f.seek(0, os.SEEK_END)
-        if f.tell() == 0:
-            return True
-        f.seek(-1, os.SEEK_END)
-        return f.read(1) in (b"\n", b"\r")
 
 
 def read_points3d_text(path: Path) -> tuple[np.ndarray, np.ndarray]:

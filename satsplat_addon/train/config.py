@@ -162,7 +162,7 @@ class TrainConfig:
         if unknown:
             raise SatSplatError(f"unknown training settings: {unknown}")
         merged = {**data, **overrides}
-        if "background" in merged:
+        if isinstance(merged.get("background"), list):
             merged["background"] = tuple(merged["background"])
         return cls(**merged)
 
