@@ -66,6 +66,20 @@ def run_sfm(images: str | Path, out: str | Path, matcher: str = "sequential", ca
         raise SatSplatError(f"unknown matcher {matcher!r} (one of {', '.join(MATCHERS)})")
     images, out = Path(images), Path(out)
     names = list_images(images)
+    existed = out.exists()
+    try:
+        return _run_sfm(pycolmap, images, out, names, matcher, camera_model, overlap, max_image_size, max_features,
+                        peak_threshold, threads, seed, progress)
+    except BaseException:
+        # a failed run leaves nothing behind: neither its work folder nor an output folder it created
+        shutil.rmtree(out / ".sfm", ignore_errors=True)
+        if not existed and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
+
+
+def _run_sfm(pycolmap, images: Path, out: Path, names, matcher, camera_model, overlap, max_image_size, max_features,
+             peak_threshold, threads, seed, progress) -> SfmResult:
     work = out / ".sfm"
     if work.exists():
         shutil.rmtree(work)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from .renderer import render
 
 #: Bump when the renderer's output changes, so cached images are redone.
 RENDERER_VERSION = "inria-1"
+MANIFEST_SAVE_S = 1.0
 
 
 @dataclass
@@ -86,15 +88,25 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     result = RigRenderResult()
     if prune:
         result.removed = manifest.forget(sorted(set(manifest.names()) - set(names)))
-    for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
-        fp = fingerprint(mid, _camera_record(cam), settings)
-        path = out / name
-        if manifest.is_fresh(name, fp):
-            result.skipped.append(path)
-            continue
-        with torch.inference_mode():
-            image = render(model, cam, background=background, sh_degree=sh_degree)
-        write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
-        manifest.record(name, fp)
-        result.rendered.append(path)
+    saved = time.monotonic()
+    try:
+        for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
+            fp = fingerprint(mid, _camera_record(cam), settings)
+            path = out / name
+            if manifest.is_fresh(name, fp):
+                result.skipped.append(path)
+                continue
+            with torch.inference_mode():
+                image = render(model, cam, background=background, sh_degree=sh_degree)
+            write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
+            # the manifest is rewritten about once a second, not per image (it grows with the rig);
+            # a kill loses at most that second's records, whose renders are redone identically
+            due = time.monotonic() - saved > MANIFEST_SAVE_S
+            manifest.record(name, fp, save=due)
+            if due:
+                saved = time.monotonic()
+            result.rendered.append(path)
+    finally:
+        if result.rendered:
+            manifest.save()
     return result
