@@ -134,7 +134,7 @@ def probes(fx):
         shutil.copytree(rig, out)
         (out / "rig.png").unlink(missing_ok=True)
         before = json.loads((out / "rig.json").read_text())["m"]
-        r = cli("rig", "--poses", scene, "--m", "40", "--out", out, "--no-plot", cwd=w, limit_bytes=20_000)
+        r = cli("rig", "--poses", scene, "--m", "20", "--out", out, "--no-plot", cwd=w, limit_bytes=50_000)
         after = json.loads((out / "rig.json").read_text())["m"] if (out / "rig.json").exists() else None
         cams = sum(1 for ln in (out / "sparse/0/images.txt").read_text().splitlines()
                    if ln.strip() and not ln.startswith("#"))

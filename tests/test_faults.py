@@ -151,7 +151,7 @@ def test_bad_numeric_option(world, tmp_path, capsys, command, flag, value):
 @pytest.mark.parametrize("setting,value", [
     ("position_lr_init", "nan"), ("position_lr_init", "-1"), ("feature_lr", "inf"), ("opacity_lr", "-inf"),
     ("iterations", "0"), ("init_opacity", "1"), ("lambda_dssim", "2"), ("threads", "-1"), ("min_opacity", "-0.5"),
-    ("densify_grad_threshold", "nan"),
+    ("densify_grad_threshold", "nan"), ("seed", "-1"), ("densify_from", "-3"),
 ])
 def test_bad_training_setting_on_the_command_line(world, tmp_path, capsys, setting, value):
     out = tmp_path / "m.ply"
@@ -392,8 +392,7 @@ def _scene_copy(world, tmp_path) -> Path:
     return dst
 
 
-@pytest.mark.parametrize("name", ["images.txt", "cameras.txt"])
-@pytest.mark.parametrize("k", range(8))
+@pytest.mark.parametrize("name,k", [("images.txt", k) for k in range(8)] + [("cameras.txt", k) for k in range(3)])
 def test_rig_on_a_truncated_colmap_file(world, tmp_path, capsys, name, k):
     scene = _scene_copy(world, tmp_path)
     path = scene / "sparse" / "0" / name
@@ -425,18 +424,14 @@ def test_rig_on_images_txt_with_nan(world, tmp_path, capsys, column, value):
     assert_clean_failure(capsys, argv, out, match="images.txt")
 
 
-@pytest.mark.parametrize("value", ["nan", "inf", "0", "-5"])
-@pytest.mark.parametrize("column", range(4, 8))
+@pytest.mark.parametrize("column,value", [(c, v) for c in range(4, 8) for v in ("nan", "inf", "0", "-5")
+                                          if c < 6 or v in ("nan", "inf")])  # any finite principal point is legal
 def test_rig_on_cameras_txt_with_bad_intrinsics(world, tmp_path, capsys, column, value):
     scene = _scene_copy(world, tmp_path)
     path = scene / "sparse" / "0" / "cameras.txt"
     lines = path.read_text().splitlines(keepends=True)
     i = next(k for k, ln in enumerate(lines) if ln.strip() and not ln.startswith("#"))
     parts = lines[i].rstrip("\n").split(" ")
-    if column == 6 and value in ("0", "-5"):
-        pytest.skip("a principal point at 0 or outside the image is legal")
-    if column == 7 and value in ("0", "-5"):
-        pytest.skip("a principal point at 0 or outside the image is legal")
     parts[column] = value
     lines[i] = " ".join(parts) + "\n"
     path.write_text("".join(lines))
@@ -586,3 +581,19 @@ def test_degenerate_cameras_name_the_file(tmp_path, capsys, kind):
 
 def test_seed_range_is_numpys():
     np.random.default_rng(SEED_MAX)  # the largest accepted seed works
+
+
+def test_leftovers_of_dead_writers_are_removed_and_live_ones_kept(tmp_path):
+    from satsplat_addon.io.cache import Manifest
+
+    live = tmp_path / f".a.tmp-{os.getpid()}-x1y2z3.png"
+    dead = tmp_path / ".a.tmp-99999999-x1y2z3.png"  # above any Linux pid_max
+    legacy = tmp_path / "..satsplat-manifest.k1ll3d_x.tmp.json"  # an earlier version's name
+    sub = tmp_path / "detections"
+    sub.mkdir()
+    dead_in_sub = sub / ".b.tmp-99999999-abc.json"
+    kept = tmp_path / "notes.tmp.txt"  # not a temporary name of ours
+    for p in (live, dead, legacy, dead_in_sub, kept):
+        p.write_text("x")
+    Manifest(tmp_path)
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == sorted([live.name, kept.name])

@@ -125,6 +125,8 @@ class TrainConfig:
                 problems.append(f"{name} must be >= 0 (got {getattr(self, name)})")
         if self.iterations < 1:
             problems.append("iterations must be >= 1")
+        if not 0 <= self.seed < 2**32:
+            problems.append("seed must be in 0..4294967295")
         if len(self.background) != 3 or not all(0.0 <= v <= 1.0 for v in self.background):
             problems.append("background must be 3 numbers in 0..1")
         for name in ("resolution_scale", "coarse_scale"):
