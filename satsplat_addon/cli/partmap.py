@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .options import fraction, integer, number, positive
+
 
 def register(sub) -> None:
     p = sub.add_parser("partmap", help="3D part map: whole-orbit voting of the detections in the 3DGS model",
@@ -23,12 +25,12 @@ def register(sub) -> None:
     p.add_argument("--model", default=None, help="the 3DGS model (default SCENE/gaussians.ply)")
     p.add_argument("--detections", required=True, help="a `satsplat detect` output folder for the scene's images")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--conf", type=float, default=0.25, help="detections lifted from this confidence (default 0.25)")
-    p.add_argument("--outside-weight", type=float, default=0.1,
+    p.add_argument("--conf", type=fraction, default=0.25, help="detections lifted from this confidence (default 0.25)")
+    p.add_argument("--outside-weight", type=number(0.0, 1000.0), default=0.1,
                    help="weight of a pixel outside every box against a detected one (default 0.1)")
-    p.add_argument("--prior", type=float, default=0.5, help="'no part' prior in weighted pixels (default 0.5)")
-    p.add_argument("--min-alpha", type=float, default=0.5, help="read boxes where the model covers this (default 0.5)")
-    p.add_argument("--min-pixels", type=int, default=4, help="smallest part read off, in pixels (default 4)")
+    p.add_argument("--prior", type=positive, default=0.5, help="'no part' prior in weighted pixels (default 0.5)")
+    p.add_argument("--min-alpha", type=fraction, default=0.5, help="read boxes where the model covers this (default 0.5)")
+    p.add_argument("--min-pixels", type=integer(1, 1_000_000, "pixels"), default=4, help="smallest part read off, in pixels (default 4)")
     p.add_argument("--fuse-with", default=None, metavar="DETECT_DIR",
                    help="also write OUT/fused: these frames' detections plus the part map's boxes they miss")
     p.set_defaults(func=run)
@@ -44,14 +46,9 @@ def run(args) -> int:
                            write_partmap_ply)
     from ..pipeline.scene import load_scene
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise SatSplatError("--out is an existing file, not a folder", out)
-    for name, v, lo, hi in (("--conf", args.conf, 0, 1), ("--min-alpha", args.min_alpha, 0, 1)):
-        if not (lo <= v <= hi):
-            raise SatSplatError(f"{name} must be in [{lo}, {hi}], got {v}")
-    if args.min_pixels < 1:
-        raise SatSplatError(f"--min-pixels must be >= 1, got {args.min_pixels}")
+    from ..io.outputs import check_output_dir
+
+    out = check_output_dir(args.out, "part-map folder")
     scene = load_scene(args.scene, model=args.model, require_images=False)
     if scene.model_path is None:
         raise SatSplatError("the scene has no 3DGS model (gaussians.ply); give --model", args.scene)

@@ -6,6 +6,8 @@ import sys
 import time
 import warnings
 
+from .options import integer
+
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="render a 3DGS model from every camera of a rig",
@@ -25,10 +27,10 @@ def register(sub) -> None:
                         "a local Ray instance unless --ray-address")
     p.add_argument("--ray-address", default=None,
                    help="join this Ray cluster (host:port, or auto) instead of starting a local instance")
-    p.add_argument("--workers", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
+    p.add_argument("--workers", type=integer(1, 4096, "CPUs"), default=None, help="CPUs of the local Ray instance (default: all)")
     p.add_argument("--background", default="0,0,0", help="background colour r,g,b in [0, 1] (default 0,0,0)")
-    p.add_argument("--sh-degree", type=int, default=None, help="use at most this SH degree (default: the model's)")
-    p.add_argument("--threads", type=int, default=None,
+    p.add_argument("--sh-degree", type=integer(0, 3), default=None, help="use at most this SH degree (default: the model's)")
+    p.add_argument("--threads", type=integer(1, 1024, "threads"), default=None,
                    help="CPU threads for torch (default: torch's choice; 1 can be faster on a busy machine)")
     p.set_defaults(func=run)
 
@@ -51,11 +53,13 @@ def run(args) -> int:
     from ..errors import SatSplatError
     from ..gaussians import read_ply
     from ..io.cache import file_digest
+    from ..io.outputs import check_output_dir
     from ..poses import load_poses
     from ..render.backends import BackendFallback, resolve_backend
     from ..render.rig_render import render_rig
     from ..torch_env import torch_device
 
+    check_output_dir(args.out, "render folder")
     background = parse_background(args.background)
     device = torch_device(args.device)
     if args.threads is not None:
@@ -79,7 +83,8 @@ def run(args) -> int:
     start = time.perf_counter()
     try:
         result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
-                            model_id=file_digest(args.model), device=device, backend=backend, executor=executor)
+                            model_id=file_digest(args.model), device=device, backend=backend, executor=executor,
+                            prune=True)
     finally:
         if executor is not None:
             executor.close()
@@ -88,4 +93,6 @@ def run(args) -> int:
           f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer"
           f"{', ' + executor.name + ' executor' if executor is not None else ''})")
     print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {args.out} ({took:.1f} s)")
+    if result.removed:
+        print(f"removed {len(result.removed)} renders of cameras no longer in the rig")
     return 0

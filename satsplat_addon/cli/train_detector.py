@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+from .options import count, integer, number, positive, seed
+
 
 def register(sub) -> None:
     from ..detect.train import TrainSettings
@@ -22,21 +24,21 @@ def register(sub) -> None:
     p.add_argument("--model", default=d["model"], help="architecture yaml, e.g. yolov8n.yaml, yolo11n.yaml, "
                                                       f"yolo11s.yaml or a path (default {d['model']})")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--imgsz", type=int, default=d["imgsz"], help=f"training image size (default {d['imgsz']})")
-    p.add_argument("--epochs", type=int, default=d["epochs"], help=f"default {d['epochs']}")
-    p.add_argument("--batch", type=int, default=d["batch"], help=f"default {d['batch']}")
+    p.add_argument("--imgsz", type=integer(32, 8192, "pixels"), default=d["imgsz"], help=f"training image size (default {d['imgsz']})")
+    p.add_argument("--epochs", type=count, default=d["epochs"], help=f"default {d['epochs']}")
+    p.add_argument("--batch", type=integer(1, 4096, "images"), default=d["batch"], help=f"default {d['batch']}")
     p.add_argument("--device", default=d["device"], help=f"torch device (default {d['device']})")
-    p.add_argument("--workers", type=int, default=d["workers"], help=f"dataloader workers (default {d['workers']})")
-    p.add_argument("--seed", type=int, default=d["seed"], help=f"default {d['seed']}")
-    p.add_argument("--patience", type=int, default=d["patience"],
+    p.add_argument("--workers", type=integer(0, 256, "workers"), default=d["workers"], help=f"dataloader workers (default {d['workers']})")
+    p.add_argument("--seed", type=seed, default=d["seed"], help=f"default {d['seed']}")
+    p.add_argument("--patience", type=integer(0, 100_000, "epochs"), default=d["patience"],
                    help=f"early-stopping patience in epochs (default {d['patience']})")
-    p.add_argument("--opset", type=int, default=d["opset"], help="ONNX opset (default: ultralytics' choice)")
-    p.add_argument("--close-mosaic", type=int, default=d["close_mosaic"],
+    p.add_argument("--opset", type=integer(7, 30), default=d["opset"], help="ONNX opset (default: ultralytics' choice)")
+    p.add_argument("--close-mosaic", type=integer(0, 100_000, "epochs"), default=d["close_mosaic"],
                    help=f"epochs at the end trained without mosaic (default {d['close_mosaic']}: mosaic to the end)")
-    p.add_argument("--degrees", type=float, default=d["degrees"],
+    p.add_argument("--degrees", type=number(0.0, 180.0, "degrees"), default=d["degrees"],
                    help=f"random rotation, +- degrees (default {d['degrees']:g})")
-    p.add_argument("--shear", type=float, default=d["shear"], help=f"random shear, +- degrees (default {d['shear']:g})")
-    p.add_argument("--hours", type=float, default=d["hours"],
+    p.add_argument("--shear", type=number(0.0, 90.0, "degrees"), default=d["shear"], help=f"random shear, +- degrees (default {d['shear']:g})")
+    p.add_argument("--hours", type=positive, default=d["hours"],
                    help="train for this many hours instead of --epochs (the LR schedule fits the budget)")
     p.add_argument("--fixed-shape", action="store_true", help="export a fixed batch-1 input instead of dynamic")
     p.add_argument("--resume", action="store_true",

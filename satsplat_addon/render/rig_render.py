@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,12 +28,14 @@ from .renderer import render
 
 #: Bump when the renderer's output changes, so cached images are redone.
 RENDERER_VERSION = "inria-1"
+MANIFEST_SAVE_S = 1.0
 
 
 @dataclass
 class RigRenderResult:
     rendered: list[Path] = field(default_factory=list)
     skipped: list[Path] = field(default_factory=list)  # already up to date
+    removed: list[str] = field(default_factory=list)  # renders of cameras no longer asked for (``prune``)
 
     @property
     def paths(self) -> list[Path]:
@@ -65,14 +68,16 @@ def _camera_record(cam: Camera) -> dict:
 def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
                progress: ProgressCallback | None = None, backend: str = "auto", executor=None,
-               block: int = 8) -> RigRenderResult:
+               block: int = 8, prune: bool = False) -> RigRenderResult:
     """Render ``model`` from every camera into ``out_dir`` (module docstring); returns what was
     rendered and what was skipped as up to date. ``model_id`` identifies the model for the resume
     cache (pass the PLY's file digest); by default it is a digest of the tensors. ``device``: where
     to render (default: the model's device). ``backend``: the rasterizer (:mod:`.backends`; every
     backend gives the same image, so the resume cache does not record it). ``executor``
     (:mod:`.executors`, default in process) renders the out-of-date cameras in blocks of
-    ``block``; the images and the manifest are the same files whichever executor renders."""
+    ``block``; the images and the manifest are the same files whichever executor renders.
+    ``prune``: remove the recorded renders of cameras that are not in ``cameras`` (the folder
+    then holds this rig's renders only)."""
     cameras = list(cameras)
     out = Path(out_dir)
     names = [output_name(c) for c in cameras]
@@ -86,16 +91,28 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     out.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out)
     result = RigRenderResult()
+    if prune:
+        result.removed = manifest.forget(sorted(set(manifest.names()) - set(names)))
     if executor is None:
-        for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
-            fp = fingerprint(mid, _camera_record(cam), settings)
-            path = out / name
-            if manifest.is_fresh(name, fp):
-                result.skipped.append(path)
-                continue
-            _render_one(model, cam, path, background, sh_degree, backend)
-            manifest.record(name, fp)
-            result.rendered.append(path)
+        saved = time.monotonic()
+        try:
+            for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
+                fp = fingerprint(mid, _camera_record(cam), settings)
+                path = out / name
+                if manifest.is_fresh(name, fp):
+                    result.skipped.append(path)
+                    continue
+                _render_one(model, cam, path, background, sh_degree, backend)
+                # the manifest is rewritten about once a second, not per image (it grows with the rig);
+                # a kill loses at most that second's records, whose renders are redone identically
+                due = time.monotonic() - saved > MANIFEST_SAVE_S
+                manifest.record(name, fp, save=due)
+                if due:
+                    saved = time.monotonic()
+                result.rendered.append(path)
+        finally:
+            if result.rendered:
+                manifest.save()
         return result
     todo = []
     for cam, name in zip(cameras, names):
