@@ -79,7 +79,7 @@ for _ in range(2):
     names = [c.__name__ for m in MODULES for c in importlib.import_module("satsplat_addon.blender." + m).CLASSES]
     assert all(hasattr(bpy.types, n) for n in names if not n.startswith("SatSplat")), names
     assert hasattr(bpy.types.Scene, "satsplat")
-    assert len(bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()) == menus_before + 2
+    assert len(bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()) == menus_before + 3  # poses, 3DGS model, part map
     satsplat_addon.unregister()
     assert not hasattr(bpy.types.Scene, "satsplat")
     left = [n for n in names if hasattr(bpy.types, n) or getattr(getattr(bpy.types, n, None), "is_registered", False)]
