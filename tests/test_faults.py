@@ -61,6 +61,8 @@ def base_argv(command: str, w: dict, out: Path) -> list[str]:
                         "--out", str(out)],
         "synth dataset": ["synth", "dataset", "--designs", "1", "--views-per-design", "1", "--width", "16",
                           "--height", "16", "--samples", "1", "--out", str(out)],
+        "train-detector": ["train-detector", "--data", str(out / "data.yaml"), "--epochs", "1", "--out", str(out)],
+        "partmap": ["partmap", "--scene", str(s), "--detections", str(w["det"]), "--out", str(out)],
     }[command]
 
 

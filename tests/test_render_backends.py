@@ -158,7 +158,7 @@ def test_satsplat_render_says_when_it_falls_back(tmp_path, model, capsys, numba_
 
 def test_satsplat_render_refuses_an_unknown_backend(tmp_path, model, capsys):
     ply, _ = _cli_setup(tmp_path, model)
-    with pytest.raises(SystemExit) as exit_:
-        main(["render", "--model", str(ply), "--rig", str(tmp_path / "rig"), "--out", str(tmp_path / "o"),
-              "--backend", "warp"])
-    assert exit_.value.code == 2 and "--backend: invalid choice: 'warp'" in capsys.readouterr().err
+    rc = main(["render", "--model", str(ply), "--rig", str(tmp_path / "rig"), "--out", str(tmp_path / "o"),
+               "--backend", "warp"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--backend: invalid choice: 'warp'" in err and len(err.strip().splitlines()) == 1

@@ -7,12 +7,23 @@ class probabilities with a "no part" column; ``render_class_image`` renders them
 camera, and ``boxes_from_class_image`` reads boxes off the result; ``fuse_with_frame`` adds them
 to a frame's own detections where those miss a part. ``write_partmap_ply`` stores the labelled
 model. ``docs/partmap.md`` describes the method.
+
+The PLY functions need numpy only (the Blender point-cloud view imports them without torch);
+the rest, which renders, is imported on first use.
 """
 
-from .evidence import PartEvidence, collect_evidence
-from .labels import class_probabilities
-from .readout import boxes_from_class_image, fuse_with_frame, partmap_detections, render_class_image
 from .ply import read_partmap_ply, write_partmap_ply
 
-__all__ = ["PartEvidence", "collect_evidence", "class_probabilities", "render_class_image",
-           "boxes_from_class_image", "partmap_detections", "fuse_with_frame", "write_partmap_ply", "read_partmap_ply"]
+_LAZY = {"PartEvidence": "evidence", "collect_evidence": "evidence", "class_probabilities": "labels",
+         "render_class_image": "readout", "boxes_from_class_image": "readout", "partmap_detections": "readout",
+         "fuse_with_frame": "readout"}
+
+__all__ = [*_LAZY, "write_partmap_ply", "read_partmap_ply"]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
