@@ -20,7 +20,7 @@ from satsplat_addon.io.images import from_blender_pixels, to_blender_pixels
 from satsplat_addon.pipeline import RigConfig, RunSettings, load_scene, run_scene
 from satsplat_addon.pipeline.scene import scene_root, select_frames
 from satsplat_addon.pipeline.stages import make_rig
-from satsplat_addon.pipeline.steps import (detect_steps, ensemble_step, frame_images, render_file, render_name,
+from satsplat_addon.pipeline.stepwise import (detect_steps, ensemble_step, frame_images, render_file, render_name,
                                            render_steps, rig_dir, rig_render_files, summary)
 from satsplat_addon.render import render_rig
 from satsplat_addon.splat_points import SH_C0, model_summary, preview_points
@@ -143,7 +143,7 @@ class Block(importlib.abc.MetaPathFinder):
         if name == "torch" or name.startswith("torch."):
             raise ModuleNotFoundError("No module named 'torch' (blocked)")
 sys.meta_path.insert(0, Block())
-import satsplat_addon.splat_points, satsplat_addon.pipeline.steps, satsplat_addon.detect, satsplat_addon.torch_env
+import satsplat_addon.splat_points, satsplat_addon.pipeline.stepwise, satsplat_addon.detect, satsplat_addon.torch_env
 from satsplat_addon import torch_env
 assert not torch_env.torch_available(), "the blocker hides torch"
 assert torch_env.torch_missing_message().startswith("torch is not available")

@@ -55,7 +55,7 @@ def test_build_with_blenders_tool_excludes_tests_tools_and_caches(tmp_path):
     zip_path, dropped = build_zip(tmp_path, with_wheels=False)
     names = zipfile.ZipFile(zip_path).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "satsplat_addon/blender/ops_render.py" in names and "satsplat_addon/pipeline/steps.py" in names
+    assert "satsplat_addon/blender/ops_render.py" in names and "satsplat_addon/pipeline/stepwise.py" in names
     bad = [n for n in names if n.startswith(("tests/", "bench/", "tools/", "headless/", "constraints/", "docs/",
                                              "results/", "assets/default_scene/"))
            or "__pycache__" in n or n.endswith((".pyc", "Makefile", "pyproject.toml"))]

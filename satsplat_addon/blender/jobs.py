@@ -4,7 +4,7 @@ blocking in ``execute()`` (background mode, where modal operators do not run).
 An operator mixing in :class:`JobOperator` implements ``start(context) -> Job`` and may
 override ``step_done(context, item)`` (e.g. load the image just rendered), ``abort(context)``
 and ``finish(context, job) -> set``. The work itself is a core generator (e.g.
-``pipeline.steps.render_steps``); what a cancelled job finished stays on disk and is reused.
+``pipeline.stepwise.render_steps``); what a cancelled job finished stays on disk and is reused.
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ def detections(context) -> str | None:
         return "Run the detector first"
     props = _props(context)
     if props.methods & {"satsplat", "wbf"}:
-        from ..pipeline.steps import rig_dir
+        from ..pipeline.stepwise import rig_dir
         from .session import rig_record
 
         rec = rig_record()

@@ -19,7 +19,7 @@ from bpy.props import StringProperty
 from ..errors import SatSplatError
 from ..io.images import read_image
 from ..pipeline.stages import rig_record
-from ..pipeline.steps import render_dir, render_steps, rig_dir
+from ..pipeline.stepwise import render_dir, render_steps, rig_dir
 from ..rig import write_rig
 from . import session
 from .images import show_image, show_in_image_editor

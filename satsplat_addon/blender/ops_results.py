@@ -17,7 +17,7 @@ import json
 import bpy
 
 from ..errors import SatSplatError
-from ..pipeline.steps import detect_steps, ensemble_step, frame_images, rig_dir, rig_render_files, summary
+from ..pipeline.stepwise import detect_steps, ensemble_step, frame_images, rig_dir, rig_render_files, summary
 from . import session
 from .camera_sync import use_camera
 from .images import remove_images, satsplat_images, show_image, show_in_image_editor
