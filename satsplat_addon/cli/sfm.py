@@ -4,33 +4,110 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    from ..poses.sfm import MATCHERS
+    from ..poses.sfm import FEATURES, MAPPERS, MATCHERS, SfmOptions
 
+    d = SfmOptions()
     p = sub.add_parser("sfm", help="estimate camera poses from images alone (pycolmap SfM, CPU)",
-                       description="SIFT features, sequential or exhaustive matching and incremental mapping with "
-                                   "pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text) and OUT/transforms.json, "
-                                   "ready for `satsplat train --scene OUT`. Minutes for ~80 images.")
-    p.add_argument("--images", required=True, help="folder of images (an orbit, in order)")
+                       description="Features (corner tracks along the ordered orbit, or SIFT), matching and mapping "
+                                   "with pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
+                                   "OUT/transforms.json and OUT/sfm_report.json (registration, reprojection error, "
+                                   "track lengths, and pose errors when the true poses are known), ready for "
+                                   "`satsplat train --scene OUT`. About a minute for 84 images at 320x240. Exits 2, "
+                                   "after writing the largest model, when images stay unregistered.")
+    p.add_argument("--images", required=True, help="folder of images (an orbit, in order of capture)")
     p.add_argument("--out", required=True, help="output scene folder")
-    p.add_argument("--matcher", default="sequential", choices=MATCHERS,
-                   help="sequential (ordered frames, ~4x faster) or exhaustive")
-    p.add_argument("--camera-model", default="PINHOLE",
-                   help="COLMAP camera model shared by all images (the renderer ignores distortion)")
-    p.add_argument("--overlap", type=int, default=12, help="sequential matching: neighbours matched per image")
-    p.add_argument("--max-features", type=int, default=8192, help="SIFT features per image")
-    p.add_argument("--peak-threshold", type=float, default=0.002,
+    g = p.add_argument_group("camera")
+    g.add_argument("--intrinsics", metavar="FILE",
+                   help="known intrinsics: a scene.json, transforms.json, COLMAP model or JSON {fx,fy,cx,cy,width,"
+                        "height}; held fixed (recommended whenever the camera is known)")
+    g.add_argument("--camera-params", metavar="FX,FY,CX,CY", help="known intrinsics in pixels, held fixed")
+    g.add_argument("--focal", type=float, help="known focal length in pixels (principal point at the centre)")
+    g.add_argument("--refine-intrinsics", action="store_true", help="refine given intrinsics in bundle adjustment")
+    g.add_argument("--camera-model", default=d.camera_model,
+                   help="COLMAP camera model shared by all images when the intrinsics are unknown (the renderer "
+                        "ignores distortion)")
+    g = p.add_argument_group("features and matching")
+    g.add_argument("--features", default=d.features, choices=FEATURES,
+                   help="tracks: corners joined by optical flow between neighbouring frames (default); sift")
+    g.add_argument("--matcher", default=None, choices=MATCHERS,
+                   help="orbit: each frame with the next --window frames, wrapping around (default); sequential or "
+                        "exhaustive: COLMAP's (SIFT only)")
+    g.add_argument("--window", type=int, default=d.window, help="orbit pairs: neighbours matched per image")
+    g.add_argument("--open", action="store_true", help="the orbit does not close: no wrap-around pairs")
+    g.add_argument("--overlap", type=int, default=d.overlap, help="sequential matching: neighbours per image")
+    g.add_argument("--upscale", type=float, default=d.upscale, help="find features on copies enlarged this much")
+    g.add_argument("--gamma", type=float, default=d.gamma, help="brighten the copies used for features (1: off)")
+    g.add_argument("--background", type=int, default=d.background,
+                   help="mask pixels darker than this (0-255) on every channel as empty space (-1: no mask)")
+    g.add_argument("--max-features", type=int, default=d.max_features, help="corners / SIFT features per image")
+    g.add_argument("--peak-threshold", type=float, default=d.peak_threshold,
                    help="SIFT peak threshold (lower finds more features in dark images; COLMAP: 0.0067)")
+    g = p.add_argument_group("mapping")
+    g.add_argument("--mapper", default=d.mapper, choices=MAPPERS)
+    g.add_argument("--pixel-error", type=float, default=d.pixel_error,
+                   help="reprojection error (px at the input size) for triangulation and filtering")
+    g.add_argument("--min-inliers", type=int, default=d.min_inliers, help="2D-3D inliers to register an image")
+    g.add_argument("--priors", metavar="FILE",
+                   help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
+    g = p.add_argument_group("output")
+    g.add_argument("--truth", help="true poses to compare against (default: a scene.json scene beside --images)")
+    g.add_argument("--no-truth", action="store_true", help="do not look for true poses beside the images")
+    g.add_argument("--allow-partial", action="store_true", help="exit 0 even when some images stay unregistered")
     p.add_argument("--threads", type=int, default=-1, help="threads (-1: all)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from ..poses.sfm import run_sfm
+def options_from_args(args):
+    from pathlib import Path
 
-    r = run_sfm(args.images, args.out, matcher=args.matcher, camera_model=args.camera_model, overlap=args.overlap,
-                max_features=args.max_features, peak_threshold=args.peak_threshold, threads=args.threads, seed=args.seed)
-    print(f"registered {r.registered} of {r.images} images, {r.points} 3D points -> {r.out}")
+    from ..errors import SatSplatError
+    from ..poses.sfm import SfmOptions
+    from ..poses.sfm_inputs import Intrinsics, parse_camera_params, read_intrinsics
+
+    given = [k for k in ("intrinsics", "camera_params", "focal") if getattr(args, k) is not None]
+    if len(given) > 1:
+        raise SatSplatError(f"give one of --intrinsics, --camera-params, --focal (got {', '.join(given)})")
+    intr = None
+    if args.intrinsics is not None:
+        intr = read_intrinsics(args.intrinsics)
+    elif args.camera_params is not None:
+        intr = parse_camera_params(args.camera_params)
+    elif args.focal is not None:
+        from ..poses.sfm import list_images
+
+        import cv2
+
+        first = Path(args.images) / list_images(Path(args.images))[0]
+        im = cv2.imread(str(first))
+        if im is None:
+            raise SatSplatError("cannot read this image", first)
+        intr = Intrinsics(args.focal, args.focal, im.shape[1] / 2, im.shape[0] / 2, source="--focal")
+    matcher = args.matcher or ("orbit" if args.features == "tracks" else "orbit")
+    return SfmOptions(features=args.features, matcher=matcher, window=args.window, closed=not args.open,
+                      camera_model=args.camera_model, intrinsics=intr,
+                      refine_intrinsics=True if args.refine_intrinsics else None, upscale=args.upscale,
+                      gamma=args.gamma, background=args.background, max_features=args.max_features,
+                      peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
+                      mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
+                      seed=args.seed)
+
+
+def run(args) -> int:
+    from ..poses.sfm import SfmIncomplete, run_sfm
+    from ..poses.sfm_report import find_truth
+
+    opts = options_from_args(args)
+    truth = args.truth
+    if truth is None and not args.no_truth:
+        truth = find_truth(args.images)
+    try:
+        r = run_sfm(args.images, args.out, opts, truth=truth, allow_partial=args.allow_partial)
+    except SfmIncomplete as e:
+        print(e.result.report.summary())
+        raise
+    print(r.report.summary())
+    print(f"-> {r.out} (report: {r.out / 'sfm_report.json'})")
     if r.unregistered:
         print(f"not registered: {', '.join(r.unregistered[:10])}{' ...' if len(r.unregistered) > 10 else ''}")
     return 0

@@ -1,32 +1,62 @@
-"""Poses from images alone: SIFT, matching and incremental mapping with pycolmap (CPU).
+"""Poses from images alone: features, matching and mapping with pycolmap (CPU).
 
-``run_sfm(images, out)`` writes a scene in the DESIGN.md layout that ``satsplat train`` reads:
+``run_sfm(images, out, ...)`` writes a scene in the layout ``satsplat train`` reads:
 ``out/images`` (the input images, copied unless ``out/images`` is the input), ``out/sparse/0``
-(COLMAP text: cameras, registered images, points3D with colours) and ``out/transforms.json``.
-pycolmap's database and raw models stay in ``out/.sfm``. The poses are in COLMAP's arbitrary
-frame and scale; only the largest reconstruction is kept and unregistered images are listed.
+(COLMAP text: cameras, registered images, points3D with colours), ``out/transforms.json`` and
+``out/sfm_report.json`` (see :mod:`.sfm_report`). pycolmap's database, the prepared images and
+the raw models stay in ``out/.sfm``. Poses are in COLMAP's arbitrary frame and scale (metric
+and in the priors' frame when pose priors are given). The largest model is kept; when images
+stay unregistered the model and report are written and :class:`SfmIncomplete` is raised
+(unless ``allow_partial``), so a partial result is never silent.
 
-Choices: one shared camera (an orbit is filmed by one camera); ``PINHOLE`` by default, since the
-renderer ignores distortion (``SIMPLE_RADIAL`` etc. are accepted and then warned about when
-read); a SIFT peak threshold of 0.002 (COLMAP: 0.0067) because a satellite on black space at
-inspection resolution offers few features, and for the same reason lower mapper thresholds
-(COLMAP's in brackets): 10 matches per pair (15), 40 inliers for the initial pair (100) with a
-triangulation angle of 8 deg (16), 15 inliers to register an image (30); sequential matching (frames of an orbit are in order, ~4x faster than exhaustive) with
-loop detection off (it needs a vocabulary tree file) and a generous overlap.
+Choices, each measured on the default scene (docs/sfm.md):
+
+- one shared camera; known intrinsics (``intrinsics``) are held fixed, which alone halves the
+  rotation error; unknown ones start at COLMAP's guess and are refined (``PINHOLE``: the
+  renderer ignores distortion);
+- the prepared images are brightened (``gamma`` 0.5: the shadowed side of a satellite is
+  nearly black) and the empty background is masked (pixels darker than ``background`` on all
+  channels, grown by 2 px), so that nothing is detected in the renderer's faint background
+  noise, which otherwise matches as a static "watermark" and wrecks the geometry;
+- ``features="tracks"`` (default): corners joined by optical flow between neighbouring frames
+  of the ordered orbit, and across the wrap-around (:mod:`.sfm_tracks`): ~2x SIFT's matches
+  here. ``features="sift"``: SIFT with a low peak threshold, matched over the same orbit pairs
+  (``matcher="orbit"``) or COLMAP's sequential / exhaustive matching;
+- ``upscale``: features found on enlarged copies (intrinsics scaled, and scaled back after);
+- pixel thresholds suited to 320x240 (COLMAP's defaults are for megapixel images): RANSAC 1 px,
+  triangulation / filtering ``pixel_error`` (1.5 px), absolute pose 2x that, all at the input
+  resolution;
+- ``mapper="incremental"`` (default) or ``"global"`` (GLOMAP, measured worse here).
 """
 
 from __future__ import annotations
 
 import shutil
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import SatSplatError
-from ..io.progress import ProgressCallback
+from ..io.progress import Cancelled, ProgressCallback
+from .sfm_inputs import Intrinsics, read_pose_priors
+from .sfm_report import SfmReport, compare_to_truth, track_stats
 from .types import PoseSet
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
-MATCHERS = ("sequential", "exhaustive")
+MATCHERS = ("orbit", "sequential", "exhaustive")
+FEATURES = ("tracks", "sift")
+MAPPERS = ("incremental", "global")
+STEPS = 4
+
+
+class SfmIncomplete(SatSplatError):
+    """Some images stayed unregistered; the largest model was written with them listed."""
+
+    def __init__(self, message: str, result: "SfmResult"):
+        super().__init__(message)
+        self.result = result
 
 
 @dataclass(frozen=True)
@@ -37,6 +67,46 @@ class SfmResult:
     unregistered: tuple[str, ...]
     points: int
     out: Path
+    report: SfmReport | None = None
+
+
+@dataclass(frozen=True)
+class SfmOptions:
+    features: str = "tracks"
+    matcher: str = "orbit"
+    window: int = 6  # orbit pairs: each frame with the next `window` (wrapping around)
+    closed: bool = True  # the orbit's last frame neighbours its first
+    camera_model: str = "PINHOLE"
+    intrinsics: Intrinsics | None = None
+    refine_intrinsics: bool | None = None  # None: refine only when not given
+    upscale: float = 1.0
+    gamma: float = 0.5
+    background: int = 8  # 0-255; -1: no mask
+    max_features: int = 3000
+    peak_threshold: float = 0.002  # SIFT
+    overlap: int = 12  # sequential matcher
+    pixel_error: float = 1.5
+    ransac_px: float = 1.0
+    mapper: str = "incremental"
+    min_inliers: int = 15  # to register an image
+    priors: str | None = None  # pose-prior file
+    threads: int = -1
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def check(self) -> None:
+        for name, value, allowed in (("features", self.features, FEATURES), ("matcher", self.matcher, MATCHERS),
+                                     ("mapper", self.mapper, MAPPERS)):
+            if value not in allowed:
+                raise SatSplatError(f"unknown {name} {value!r} (one of {', '.join(allowed)})")
+        if self.features == "tracks" and self.matcher != "orbit":
+            raise SatSplatError("corner tracks are matched along the orbit: use --matcher orbit, or --features sift")
+        if not 1 <= self.upscale <= 4:
+            raise SatSplatError(f"--upscale must be between 1 and 4, got {self.upscale}")
+        if not 0.1 <= self.gamma <= 3:
+            raise SatSplatError(f"--gamma must be between 0.1 and 3, got {self.gamma}")
+        if self.window < 1:
+            raise SatSplatError(f"--window must be at least 1, got {self.window}")
 
 
 def _pycolmap():
@@ -49,92 +119,310 @@ def _pycolmap():
 
 
 def list_images(folder: Path) -> list[str]:
+    folder = Path(folder)
     if not folder.is_dir():
         raise SatSplatError("image folder not found", folder)
     names = sorted(p.name for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
     if len(names) < 3:
-        raise SatSplatError(f"structure from motion needs at least 3 images, found {len(names)}", folder)
+        raise SatSplatError(f"structure from motion needs at least 3 images, found {len(names)}: add images of the "
+                            "orbit to the folder", folder)
     return names
 
 
-def run_sfm(images: str | Path, out: str | Path, matcher: str = "sequential", camera_model: str = "PINHOLE",
-            overlap: int = 12, max_image_size: int = 3200, max_features: int = 8192, peak_threshold: float = 0.002,
-            threads: int = -1, seed: int = 0, progress: ProgressCallback | None = None) -> SfmResult:
-    """Estimate camera poses and a sparse point cloud from ``images`` (module docstring)."""
+def _read_all(folder: Path, names: list[str]) -> list[np.ndarray]:
+    import cv2
+
+    out, sizes = [], {}
+    for n in names:
+        im = cv2.imread(str(folder / n), cv2.IMREAD_COLOR)
+        if im is None:
+            raise SatSplatError("cannot read this image", folder / n)
+        sizes.setdefault((im.shape[1], im.shape[0]), []).append(n)
+        out.append(im)
+    if len(sizes) > 1:
+        (w, h), common = max(sizes.items(), key=lambda kv: len(kv[1]))
+        odd = [(s, ns[0]) for s, ns in sizes.items() if s != (w, h)]
+        raise SatSplatError(f"the images share one camera but differ in size: {len(common)} are {w}x{h}, "
+                            f"{odd[0][1]} is {odd[0][0][0]}x{odd[0][0][1]}; resize them to one size or remove "
+                            "the odd ones", folder)
+    return out
+
+
+def _prepare(ims: list[np.ndarray], names: list[str], opts: SfmOptions, img_dir: Path, mask_dir: Path | None):
+    """Brightened (and enlarged) copies for feature detection, with background masks."""
+    import cv2
+
+    img_dir.mkdir(parents=True)
+    if mask_dir is not None:
+        mask_dir.mkdir(parents=True)
+    lut = (255.0 * (np.arange(256) / 255.0) ** opts.gamma).round().astype(np.uint8)
+    grays, masks = [], []
+    for im, n in zip(ims, names):
+        mask = None
+        if opts.background >= 0:
+            mask = cv2.dilate((im.max(2) > opts.background).astype(np.uint8) * 255, np.ones((5, 5), np.uint8))
+        if opts.upscale != 1:
+            im = cv2.resize(im, None, fx=opts.upscale, fy=opts.upscale, interpolation=cv2.INTER_CUBIC)
+            if mask is not None:
+                mask = cv2.resize(mask, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_NEAREST)
+        im = lut[im]
+        cv2.imwrite(str(img_dir / n), im)
+        if mask_dir is not None:
+            cv2.imwrite(str(mask_dir / f"{n}.png"), mask)
+        grays.append(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY))
+        masks.append(mask)
+    return grays, masks
+
+
+def run_sfm(images: str | Path, out: str | Path, options: SfmOptions | None = None, *,
+            truth: str | Path | None = None, allow_partial: bool = False,
+            progress: ProgressCallback | None = None, **kwargs) -> SfmResult:
+    """Estimate camera poses and a sparse point cloud from ``images`` (module docstring).
+
+    ``options`` or keyword arguments naming :class:`SfmOptions` fields; ``truth``: a pose source
+    with the true poses, compared in the report.
+    """
     pycolmap = _pycolmap()
-    if matcher not in MATCHERS:
-        raise SatSplatError(f"unknown matcher {matcher!r} (one of {', '.join(MATCHERS)})")
+    if options is None:
+        options = SfmOptions(**kwargs)
+    elif kwargs:
+        raise SatSplatError("give either options or keyword settings, not both")
+    opts = options
+    opts.check()
+    t0 = time.time()
     images, out = Path(images), Path(out)
     names = list_images(images)
+    truth_poses = None
+    if truth is not None:
+        from .loader import load_poses
+
+        truth_poses = load_poses(truth)
+        if out.resolve() == Path(truth_poses.source).resolve().parent.parent or \
+                out.resolve() == Path(truth_poses.source).resolve().parent:
+            raise SatSplatError("--out would overwrite the true poses compared against: choose another folder", out)
+    ims = _read_all(images, names)
+    height, width = ims[0].shape[:2]
+    intr = None if opts.intrinsics is None else opts.intrinsics.check(width, height)
+    priors = None if opts.priors is None else read_pose_priors(opts.priors, names)
+    refine = (intr is None) if opts.refine_intrinsics is None else opts.refine_intrinsics
+    s = float(opts.upscale)
+
     work = out / ".sfm"
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    db = work / "database.db"
+    db_path = work / "database.db"
 
     def step(done):
-        if progress is not None and progress(done, 3) is False:
-            from ..io.progress import Cancelled
+        if progress is not None and progress(done, STEPS) is False:
+            raise Cancelled(f"structure from motion cancelled after step {done} of {STEPS}")
 
-            raise Cancelled(f"structure from motion cancelled after step {done} of 3")
-
+    use_mask_dir = opts.background >= 0 and opts.features == "sift"
+    grays, masks = _prepare(ims, names, opts, work / "images", work / "masks" if use_mask_dir else None)
+    step(1)
     reader = pycolmap.ImageReaderOptions()
-    reader.camera_model = camera_model
+    reader.camera_model = opts.camera_model
+    if intr is not None:
+        if opts.camera_model != "PINHOLE":
+            raise SatSplatError("known intrinsics (fx, fy, cx, cy) go with --camera-model PINHOLE")
+        reader.camera_params = ",".join(repr(v) for v in intr.scaled(s))
+    if use_mask_dir:
+        reader.mask_path = work / "masks"
     extraction = pycolmap.FeatureExtractionOptions()
-    extraction.max_image_size = max_image_size
-    extraction.num_threads = threads
-    extraction.sift.max_num_features = max_features
-    extraction.sift.peak_threshold = peak_threshold
+    extraction.max_image_size = max(width, height) * int(np.ceil(s)) + 1
+    extraction.num_threads = opts.threads
+    extraction.sift.max_num_features = opts.max_features if opts.features == "sift" else 1
+    extraction.sift.peak_threshold = opts.peak_threshold
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.ransac.max_error = opts.ransac_px * s
+    pair_list = None
     try:
-        pycolmap.extract_features(db, images, image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
-                                  reader_options=reader, extraction_options=extraction,
-                                  device=pycolmap.Device.cpu)
-        step(1)
-        if matcher == "sequential":
-            pairing = pycolmap.SequentialPairingOptions()
-            pairing.overlap = overlap
-            pairing.loop_detection = False
-            pycolmap.match_sequential(db, pairing_options=pairing, device=pycolmap.Device.cpu)
+        pycolmap.extract_features(db_path, work / "images", image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
+                                  reader_options=reader, extraction_options=extraction, device=pycolmap.Device.cpu)
+        if opts.matcher == "orbit":
+            from .sfm_tracks import orbit_pairs
+
+            pair_list = orbit_pairs(len(names), opts.window, opts.closed)
+        if opts.features == "tracks":
+            _write_tracks(pycolmap, db_path, names, grays, masks, pair_list, opts, work / "pairs.txt")
+            step(2)
+            pycolmap.verify_matches(db_path, work / "pairs.txt", verification)
         else:
-            pycolmap.match_exhaustive(db, device=pycolmap.Device.cpu)
-        step(2)
-        options = pycolmap.IncrementalPipelineOptions()
-        options.num_threads = threads
-        options.random_seed = seed
-        options.min_num_matches = 10
-        options.mapper.init_min_num_inliers = 40
-        options.mapper.abs_pose_min_num_inliers = 15
-        options.mapper.init_min_tri_angle = 8.0
-        maps = pycolmap.incremental_mapping(db, images, work / "sparse", options=options)
+            matching = pycolmap.FeatureMatchingOptions()
+            matching.num_threads = opts.threads
+            if opts.matcher == "orbit":
+                (work / "pairs.txt").write_text("".join(f"{names[i]} {names[j]}\n" for i, j in pair_list))
+                pairing = pycolmap.ImportedPairingOptions()
+                pairing.match_list_path = work / "pairs.txt"
+                pycolmap.match_image_pairs(db_path, matching_options=matching, pairing_options=pairing,
+                                           verification_options=verification, device=pycolmap.Device.cpu)
+            elif opts.matcher == "sequential":
+                pairing = pycolmap.SequentialPairingOptions()
+                pairing.overlap = opts.overlap
+                pairing.loop_detection = False
+                pycolmap.match_sequential(db_path, matching_options=matching, pairing_options=pairing,
+                                          verification_options=verification, device=pycolmap.Device.cpu)
+            else:
+                pycolmap.match_exhaustive(db_path, matching_options=matching, verification_options=verification,
+                                          device=pycolmap.Device.cpu)
+            step(2)
+        if priors is not None:
+            _write_priors(pycolmap, db_path, priors)
+        maps = _map(pycolmap, db_path, work, opts, refine, priors is not None)
     except (RuntimeError, ValueError) as e:
         raise SatSplatError(f"pycolmap failed: {e}", images) from None
     step(3)
     if not maps:
-        raise SatSplatError("structure from motion registered no images (too few features or matches: textured, "
-                            "overlapping views are needed)", images)
-    rec = max(maps.values(), key=lambda r: r.num_reg_images())
-    if rec.num_reg_images() < 2:
-        raise SatSplatError("structure from motion registered fewer than 2 images", images)
+        raise SatSplatError("structure from motion registered no images: too few features or matches (give the "
+                            "known intrinsics with --intrinsics/--camera-params, try --upscale 2 or --features sift)",
+                            images)
+    ranked = sorted(maps.values(), key=lambda r: r.num_reg_images(), reverse=True)
+    rec = ranked[0]
+    if rec.num_reg_images() < 3:
+        raise SatSplatError(f"structure from motion registered only {rec.num_reg_images()} images together: too few "
+                            "matches between neighbouring frames", images)
     raw = work / "model"
     raw.mkdir()
     rec.write_text(str(raw))
-    return _write_scene(raw, images, out, names)
+    result = _write_scene(raw, images, out, names, s, width, height, opts.gamma)
+    tl = track_stats(p.track.length() for p in rec.points3D.values())
+    report = SfmReport(
+        images=len(names), registered=result.registered, unregistered=list(result.unregistered),
+        models=[r.num_reg_images() for r in ranked], points=result.points,
+        mean_reprojection_error_px=float(rec.compute_mean_reprojection_error()) / s,
+        track_length_mean=tl[0], track_length_median=tl[1], track_length_max=tl[2],
+        seconds=round(time.time() - t0, 1), settings=_settings(opts, intr, refine),
+        priors=None if priors is None else priors.source)
+    if truth_poses is not None:
+        report.truth = str(truth_poses.source)
+        report.errors = compare_to_truth(result.poses, truth_poses)
+    report.write(out)
+    result = SfmResult(result.poses, result.registered, result.images, result.unregistered, result.points, out,
+                       report)
+    step(4)
+    if result.unregistered and not allow_partial:
+        split = (f"the orbit split into {len(ranked)} models ({', '.join(str(r.num_reg_images()) for r in ranked)} "
+                 "images) that share no image and cannot be merged; " if len(ranked) > 1 else "")
+        raise SfmIncomplete(
+            f"registered {result.registered} of {result.images} images: {split}the largest model is in {out} and "
+            f"{out / 'sfm_report.json'} lists the {len(result.unregistered)} unregistered images. To register more, "
+            "give the camera's intrinsics (--intrinsics FILE or --camera-params fx,fy,cx,cy), add frames between "
+            "the weak ones, or pose priors (--priors); or accept it with --allow-partial", result)
+    return result
 
 
-def _write_scene(raw: Path, images: Path, out: Path, names: list[str]) -> SfmResult:
+def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
+    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "closed", "camera_model", "upscale", "gamma",
+                                       "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
+                                       "mapper", "min_inliers", "seed")}
+    d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
+    d["intrinsics_source"] = None if intr is None else intr.source
+    d["refine_intrinsics"] = refine
+    return d
+
+
+def _write_tracks(pycolmap, db_path: Path, names, grays, masks, pairs, opts: SfmOptions, pairs_file: Path) -> None:
+    from .sfm_tracks import detect_corners, flow_matches
+
+    s = opts.upscale
+    kps = [detect_corners(g, m, opts.max_features, 3.0 * s) for g, m in zip(grays, masks)]
+    db = pycolmap.Database.open(db_path)
+    try:
+        ids = {im.name: im.image_id for im in db.read_all_images()}
+        db.clear_keypoints()
+        db.clear_descriptors()
+        db.clear_matches()
+        db.clear_two_view_geometries()
+        for n, k in zip(names, kps):
+            db.write_keypoints(ids[n], (k + 0.5).astype(np.float32))  # OpenCV -> COLMAP pixel convention
+        written = []
+        for i, j in pairs:
+            m = flow_matches(grays[i], grays[j], kps[i], kps[j], fb_px=0.5 * s, snap_px=1.0 * s)
+            if len(m) < 8:
+                continue
+            a, b = ids[names[i]], ids[names[j]]
+            if a > b:
+                a, b, m = b, a, m[:, ::-1]
+            db.write_matches(a, b, np.ascontiguousarray(m, dtype=np.uint32))
+            written.append((names[i], names[j]))
+    finally:
+        db.close()
+    pairs_file.write_text("".join(f"{x} {y}\n" for x, y in written))
+
+
+def _write_priors(pycolmap, db_path: Path, priors) -> None:
+    db = pycolmap.Database.open(db_path)
+    try:
+        by_name = {im.name: im for im in db.read_all_images()}
+        for n, p, sig in zip(priors.names, priors.positions, priors.sigmas):
+            prior = pycolmap.PosePrior()
+            prior.corr_data_id = by_name[n].data_id
+            prior.position = np.asarray(p, np.float64)
+            prior.position_covariance = np.eye(3) * float(sig) ** 2
+            prior.coordinate_system = pycolmap.PosePriorCoordinateSystem.CARTESIAN
+            db.write_pose_prior(prior)
+    finally:
+        db.close()
+
+
+def _map(pycolmap, db_path: Path, work: Path, opts: SfmOptions, refine: bool, use_priors: bool) -> dict:
+    sparse = work / "sparse"
+    sparse.mkdir()
+    px = opts.pixel_error * opts.upscale
+    if opts.mapper == "global":
+        o = pycolmap.GlobalPipelineOptions()
+        o.num_threads = opts.threads
+        o.random_seed = opts.seed
+        o.min_num_matches = 10
+        o.mapper.bundle_adjustment.refine_focal_length = refine
+        o.mapper.bundle_adjustment.refine_extra_params = refine
+        return pycolmap.global_mapping(db_path, work / "images", sparse, options=o)
+    o = pycolmap.IncrementalPipelineOptions()
+    o.num_threads = opts.threads
+    o.random_seed = opts.seed
+    o.min_num_matches = 10
+    o.mapper.init_min_num_inliers = 40
+    o.mapper.init_min_tri_angle = 8.0
+    o.mapper.abs_pose_min_num_inliers = opts.min_inliers
+    o.mapper.init_max_error = px
+    o.mapper.filter_max_reproj_error = px
+    o.mapper.abs_pose_max_error = 2 * px
+    o.triangulation.complete_max_reproj_error = px
+    o.triangulation.merge_max_reproj_error = px
+    o.ba_refine_focal_length = refine
+    o.ba_refine_principal_point = False
+    o.ba_refine_extra_params = refine
+    if use_priors:
+        o.use_prior_position = True
+        o.use_robust_loss_on_prior_position = True
+    for k, v in opts.extra.items():
+        target = o.mapper if hasattr(o.mapper, k) and not hasattr(o, k) else o
+        setattr(target, k, v)
+    return pycolmap.incremental_mapping(db_path, work / "images", sparse, options=o)
+
+
+def _write_scene(raw: Path, images: Path, out: Path, names: list[str], scale: float, width: int,
+                 height: int, gamma: float) -> SfmResult:
+    from dataclasses import replace
+
     from .colmap_model import write_colmap_text
     from .loader import read_colmap
     from .transforms_json import write_transforms_json
 
     poses = read_colmap(raw, image_dir=images)
+    cams = tuple(replace(c, fx=c.fx / scale, fy=c.fy / scale, cx=c.cx / scale, cy=c.cy / scale, width=width,
+                         height=height) for c in poses.cameras)
     img_out = out / "images"
     if img_out.resolve() != images.resolve():
         img_out.mkdir(parents=True, exist_ok=True)
-        for cam in poses.cameras:
+        for cam in cams:
             shutil.copy2(images / cam.name, img_out / cam.name)
-    write_colmap_text(out / "sparse" / "0", poses.cameras, poses.points_xyz, poses.points_rgb)
-    write_transforms_json(out / "transforms.json", poses.cameras)
-    registered = {c.name for c in poses.cameras}
+    rgb = poses.points_rgb
+    if rgb is not None and gamma != 1:  # the points took their colours from the brightened copies
+        rgb = (255.0 * (rgb / 255.0) ** (1.0 / gamma)).round().astype(np.uint8)
+    write_colmap_text(out / "sparse" / "0", cams, poses.points_xyz, rgb)
+    write_transforms_json(out / "transforms.json", cams)
+    registered = {c.name for c in cams}
     final = read_colmap(out / "sparse" / "0", image_dir=img_out)
     return SfmResult(final, len(registered), len(names), tuple(n for n in names if n not in registered),
                      0 if final.points_xyz is None else len(final.points_xyz), out)
