@@ -1,13 +1,15 @@
-"""Import poses (COLMAP folder, transforms.json, cameras.json) as Blender cameras."""
+"""Import poses (COLMAP folder, transforms.json, cameras.json) as Blender cameras, or estimate
+them from the images alone (structure from motion: the core ``poses.sfm.run_sfm``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, StringProperty
+from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
+from ..errors import SatSplatError
 from ..pipeline.scene import scene_root
 from ..poses import load_poses
 from .camera_sync import use_camera
@@ -71,11 +73,85 @@ class SATSPLAT_OT_import_poses(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+def sfm_options(op):
+    """The operator's settings -> ``SfmOptions`` (what ``satsplat sfm`` builds from its flags)."""
+    from ..poses.sfm import SfmOptions
+    from ..poses.sfm_inputs import read_intrinsics
+
+    intr = read_intrinsics(bpy.path.abspath(op.intrinsics_path)) if op.intrinsics_path else None
+    priors = bpy.path.abspath(op.priors_path) if op.priors_path else None
+    return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors)
+
+
+def run_sfm_poses(images: str, out: str, opts, focal: float = 0.0, allow_partial: bool = False, progress=None):
+    """Structure from motion with the core function (``focal`` > 0: known focal, centred principal point)."""
+    from dataclasses import replace
+
+    from ..poses.sfm import run_sfm
+    from ..poses.sfm_inputs import focal_intrinsics
+    from ..poses.sfm_report import find_truth
+
+    if focal > 0 and opts.intrinsics is None:
+        opts = replace(opts, intrinsics=focal_intrinsics(focal, images))
+    return run_sfm(images, out, opts, truth=find_truth(Path(images)), allow_partial=allow_partial,
+                   progress=progress)
+
+
+class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
+    """Estimate camera poses from the images of an orbit alone (structure from motion), then import them"""
+
+    bl_idname = "satsplat.sfm_poses"
+    bl_label = "Poses from Images"
+    bl_options = {"REGISTER", "UNDO"}
+
+    image_dir: StringProperty(name="Images", subtype="DIR_PATH", description="folder of the orbit's images, in order")
+    out_dir: StringProperty(name="Output Folder", subtype="DIR_PATH", default="//sfm_scene",
+                            description="scene folder written: images, sparse/0, transforms.json, sfm_report.json")
+    intrinsics_path: StringProperty(name="Intrinsics", subtype="FILE_PATH", default="",
+                                    description="known camera (scene.json, transforms.json, COLMAP model or JSON "
+                                                "fx/fy/cx/cy), held fixed")
+    focal: FloatProperty(name="Focal (px)", default=0.0, min=0.0,
+                         description="known focal length in pixels (0: unknown); principal point at the centre")
+    upscale: FloatProperty(name="Upscale", default=1.0, min=1.0, max=4.0,
+                           description="find features on copies enlarged this much")
+    priors_path: StringProperty(name="Pose Priors", subtype="FILE_PATH", default="",
+                                description="CSV name,x,y,z,sigma or JSON: nominal camera positions in metres")
+    allow_partial: BoolProperty(name="Accept partial", default=False,
+                                description="import the largest model even when some images stay unregistered")
+
+    def invoke(self, context, event):
+        if not self.image_dir:
+            self.image_dir = context.scene.satsplat.image_dir
+        return context.window_manager.invoke_props_dialog(self, width=420)
+
+    @reports_errors
+    def execute(self, context):
+        from ..poses.sfm import STEPS
+
+        if not self.image_dir:
+            raise SatSplatError("choose the folder of images first")
+        wm = context.window_manager
+        wm.progress_begin(0, STEPS)
+        try:
+            res = run_sfm_poses(bpy.path.abspath(self.image_dir), bpy.path.abspath(self.out_dir), sfm_options(self),
+                                self.focal, self.allow_partial, progress=lambda done, total: wm.progress_update(done))
+        finally:
+            wm.progress_end()
+        import_poses(context, str(res.out), replace=True)
+        text = res.report.summary().replace("\n", "; ")
+        if res.unregistered:
+            self.report({"WARNING"}, f"{text}; {len(res.unregistered)} images not registered "
+                                     "(listed in sfm_report.json)")
+        else:
+            self.report({"INFO"}, text)
+        return {"FINISHED"}
+
+
 def menu_import(self, context):
     self.layout.operator(SATSPLAT_OT_import_poses.bl_idname, text="SatSplat Camera Poses (COLMAP/NeRF/3DGS)")
 
 
-CLASSES = (SATSPLAT_OT_import_poses,)
+CLASSES = (SATSPLAT_OT_import_poses, SATSPLAT_OT_sfm_poses)
 
 
 def register_extra() -> None:

@@ -103,6 +103,7 @@ class SATSPLAT_PT_main(bpy.types.Panel):
         box.prop(props, "poses_path", text="")
         row = box.row(align=True)
         row.operator("satsplat.import_poses", icon="IMPORT")
+        row.operator("satsplat.sfm_poses", icon="IMAGE_DATA", text="From Images...")
         row.operator("satsplat.synth_scene", icon="SCENE_DATA", text="Synthetic...")
         if n_real:
             box.label(text=f"{n_real} real cameras" + (", ground truth" if props.has_ground_truth else ""))

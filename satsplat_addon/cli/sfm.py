@@ -59,11 +59,9 @@ def register(sub) -> None:
 
 
 def options_from_args(args):
-    from pathlib import Path
-
     from ..errors import SatSplatError
     from ..poses.sfm import SfmOptions
-    from ..poses.sfm_inputs import Intrinsics, parse_camera_params, read_intrinsics
+    from ..poses.sfm_inputs import focal_intrinsics, parse_camera_params, read_intrinsics
 
     given = [k for k in ("intrinsics", "camera_params", "focal") if getattr(args, k) is not None]
     if len(given) > 1:
@@ -74,16 +72,8 @@ def options_from_args(args):
     elif args.camera_params is not None:
         intr = parse_camera_params(args.camera_params)
     elif args.focal is not None:
-        from ..poses.sfm import list_images
-
-        import cv2
-
-        first = Path(args.images) / list_images(Path(args.images))[0]
-        im = cv2.imread(str(first))
-        if im is None:
-            raise SatSplatError("cannot read this image", first)
-        intr = Intrinsics(args.focal, args.focal, im.shape[1] / 2, im.shape[0] / 2, source="--focal")
-    matcher = args.matcher or ("orbit" if args.features == "tracks" else "orbit")
+        intr = focal_intrinsics(args.focal, args.images)
+    matcher = args.matcher or "orbit"
     return SfmOptions(features=args.features, matcher=matcher, window=args.window, closed=not args.open,
                       camera_model=args.camera_model, intrinsics=intr,
                       refine_intrinsics=True if args.refine_intrinsics else None, upscale=args.upscale,

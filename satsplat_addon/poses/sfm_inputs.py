@@ -155,3 +155,16 @@ def write_pose_priors_csv(path: str | Path, names, positions, sigma) -> Path:
     lines = ["name,x,y,z,sigma"] + [f"{n},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{float(sigma):.6f}"
                                     for n, p in zip(names, np.asarray(positions))]
     return write_text(path, "\n".join(lines) + "\n")
+
+
+def focal_intrinsics(focal: float, images: str | Path) -> Intrinsics:
+    """A known focal length (pixels) with the principal point at the centre of the folder's first image."""
+    import cv2
+
+    from .sfm import list_images
+
+    first = Path(images) / list_images(Path(images))[0]
+    im = cv2.imread(str(first))
+    if im is None:
+        raise SatSplatError("cannot read this image", first)
+    return Intrinsics(float(focal), float(focal), im.shape[1] / 2, im.shape[0] / 2, source="--focal")
