@@ -1,0 +1,40 @@
+"""The Blender *Poses from Images* step (bpy wheel): it runs the core ``run_sfm`` and imports
+what that writes; bad input is an ERROR report, not a traceback."""
+
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from satsplat_addon.poses import load_poses
+
+bpy = pytest.importorskip("bpy")
+pytest.importorskip("pycolmap")
+pytestmark = pytest.mark.bpy
+
+
+@pytest.mark.slow
+def test_poses_from_images_imports_the_core_result(addon, tmp_path):
+    sys.path.insert(0, str(REPO / "bench"))
+    from proxy_scene import make_scene
+    from satsplat_addon.blender.scene_data import objects_with_role
+
+    truth = make_scene(tmp_path / "truth", views=84, ss=1, first=10)
+    out = tmp_path / "sfm"
+    assert bpy.ops.satsplat.sfm_poses(image_dir=str(truth / "images"), out_dir=str(out),
+                                      intrinsics_path=str(truth / "sparse" / "0"), allow_partial=True) == {"FINISHED"}
+    got = load_poses(out)
+    cams = objects_with_role("real")
+    assert len(cams) == len(got.cameras) >= 8 and (out / "sfm_report.json").is_file()
+    assert bpy.context.scene.satsplat.poses_path == str(out / "sparse" / "0")
+    # the Blender cameras sit at the core result's centres
+    centres = sorted(tuple(np.round(o.matrix_world.translation[:], 4)) for o in cams)
+    ref = sorted(tuple(np.round(c.center, 4)) for c in got.cameras)
+    np.testing.assert_allclose(centres, ref, atol=1e-3)
+
+
+def test_poses_from_images_reports_bad_input(addon, tmp_path):
+    (tmp_path / "imgs").mkdir()
+    with pytest.raises(RuntimeError, match="needs at least 3 images"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
