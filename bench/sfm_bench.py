@@ -13,14 +13,15 @@ registered images, seconds, and the camera-centre (% of the true centres' spread
 errors after a similarity alignment:
 
 - ``sift-seq``: SIFT, COLMAP sequential matching, unknown intrinsics (close to the old default);
-- ``tracks``: the default front end (corner tracks along the orbit), unknown intrinsics;
-- ``tracks+K``: the same with the known intrinsics from the scene's scene.json, held fixed;
-- ``tracks+K+priors``: plus pose priors from a noisy nominal trajectory: the true centres with
+- ``corners``: the default front end (corners joined by flow along the orbit), unknown intrinsics;
+- ``corners+K``: the same with the known intrinsics from the scene's scene.json, held fixed;
+- ``corners+K+priors``: plus pose priors from a noisy nominal trajectory: the true centres with
   Gaussian noise of 5 % of the mean range per axis, given with that sigma (reported apart: the
-  issue's targets hold without priors).
+  issue's targets hold without priors);
+- ``tracks+K``: KLT tracks through the orbit instead of corners, known intrinsics.
 
 ``--psnr SCENE ...`` then trains 3DGS (``satsplat_addon.train``, ``--iterations`` each, the same
-settings) on the ``tracks+K`` poses and on the true poses of the same registered images, and
+settings) on the ``corners+K`` poses and on the true poses of the same registered images, and
 prints the held-out PSNR of both (every 8th registered image held out, as ``satsplat train``
 does). The machine is shared: times are indicative.
 """
@@ -50,7 +51,7 @@ SCENES = {
     "cw_nmc": ["--trajectory", "cw-nmc"],
     "sentinel6": "cad",
 }
-CONFIGS = ("sift-seq", "tracks", "tracks+K", "tracks+K+priors")
+CONFIGS = ("sift-seq", "corners", "corners+K", "corners+K+priors", "tracks+K")
 
 
 def scene_path(name: str, a) -> Path | None:
@@ -85,7 +86,8 @@ def options(config: str, scene: Path, priors: Path | None, threads: int) -> SfmO
     if config == "sift-seq":
         return SfmOptions(features="sift", matcher="sequential", threads=threads)
     intr = read_intrinsics(scene / "scene.json") if "+K" in config else None
-    return SfmOptions(intrinsics=intr, priors=str(priors) if "priors" in config else None, threads=threads)
+    return SfmOptions(features=config.split("+")[0], intrinsics=intr,
+                      priors=str(priors) if "priors" in config else None, threads=threads)
 
 
 def run_one(scene: Path, config: str, out: Path, priors: Path | None, threads: int) -> dict:
@@ -166,9 +168,9 @@ def main(argv=None) -> int:
         if name not in results:
             continue
         scene, rows = results[name]
-        best = next((r for r in rows if r["config"] == "tracks+K" and "failed" not in r), None)
+        best = next((r for r in rows if r["config"] == "corners+K" and "failed" not in r), None)
         if best is None:
-            print(f"\n[{name}] no tracks+K model to train on")
+            print(f"\n[{name}] no corners+K model to train on")
             continue
         p_sfm, p_true, n = psnr_pair(scene, best["out"], a.out / name / "train", a.iterations)
         print(f"\n{name}: 3DGS held-out PSNR after {a.iterations} iterations on the {n} registered images: "

@@ -128,3 +128,27 @@ def test_pose_priors_must_name_the_images(tmp_path):
     js = tmp_path / "p.json"
     js.write_text('{"sigma": 2, "frames": [{"name": "frame_00002.png", "position": [0, 0, 1]}]}')
     assert read_pose_priors(js, names).sigmas.tolist() == [2.0]
+
+
+def test_tracks_follow_a_known_drift_and_are_cut():
+    import cv2
+
+    from satsplat_addon.poses.sfm_tracks import common_tracks, track_sequence
+
+    rng = np.random.default_rng(3)
+    base = np.zeros((240, 320), np.uint8)
+    for _ in range(60):
+        x, y = rng.integers(20, 280), rng.integers(20, 200)
+        cv2.rectangle(base, (int(x), int(y)), (int(x + rng.integers(8, 30)), int(y + rng.integers(8, 30))),
+                      int(rng.integers(40, 255)), -1)
+    base = cv2.GaussianBlur(base, (0, 0), 0.8)
+    step = np.array([1.3, 0.6])
+    frames = [cv2.warpAffine(base, np.array([[1, 0, k * step[0]], [0, 1, k * step[1]]]), (320, 240),
+                             flags=cv2.INTER_CUBIC) for k in range(6)]
+    pts, ids = track_sequence(frames, [None] * 6, 300, 5.0, fb_px=0.5, max_length=3)
+    m = common_tracks(ids[0], ids[2])
+    assert len(m) > 40
+    err = np.linalg.norm(pts[2][m[:, 1]] - pts[0][m[:, 0]] - 2 * step, axis=1)
+    assert np.median(err) < 0.1 and (err < 0.5).mean() > 0.9, np.median(err)
+    assert len(common_tracks(ids[0], ids[3])) == 0  # cut after 3 frames: frame 3 starts new ids
+    assert len(common_tracks(ids[3], ids[5])) > 40

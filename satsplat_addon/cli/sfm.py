@@ -8,7 +8,7 @@ def register(sub) -> None:
 
     d = SfmOptions()
     p = sub.add_parser("sfm", help="estimate camera poses from images alone (pycolmap SfM, CPU)",
-                       description="Features (corner tracks along the ordered orbit, or SIFT), matching and mapping "
+                       description="Features (KLT tracks along the ordered orbit, corners, or SIFT), matching and mapping "
                                    "with pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
                                    "OUT/transforms.json and OUT/sfm_report.json (registration, reprojection error, "
                                    "track lengths, and pose errors when the true poses are known), ready for "
@@ -28,11 +28,16 @@ def register(sub) -> None:
                         "ignores distortion)")
     g = p.add_argument_group("features and matching")
     g.add_argument("--features", default=d.features, choices=FEATURES,
-                   help="tracks: corners joined by optical flow between neighbouring frames (default); sift")
+                   help="corners (default): corners detected in every frame joined by optical flow (the most "
+                        "accurate); tracks: KLT tracks through the ordered frames (registers the most images, less "
+                        "accurately); sift")
     g.add_argument("--matcher", default=None, choices=MATCHERS,
                    help="orbit: each frame with the next --window frames, wrapping around (default); sequential or "
                         "exhaustive: COLMAP's (SIFT only)")
     g.add_argument("--window", type=int, default=d.window, help="orbit pairs: neighbours matched per image")
+    g.add_argument("--track-length", type=int, default=d.track_length,
+                   help="tracks: cut a track after this many frames (0: never; long tracks of sliding points bend "
+                        "the model)")
     g.add_argument("--open", action="store_true", help="the orbit does not close: no wrap-around pairs")
     g.add_argument("--overlap", type=int, default=d.overlap, help="sequential matching: neighbours per image")
     g.add_argument("--upscale", type=float, default=d.upscale, help="find features on copies enlarged this much")
@@ -74,7 +79,8 @@ def options_from_args(args):
     elif args.focal is not None:
         intr = focal_intrinsics(args.focal, args.images)
     matcher = args.matcher or "orbit"
-    return SfmOptions(features=args.features, matcher=matcher, window=args.window, closed=not args.open,
+    return SfmOptions(features=args.features, matcher=matcher, window=args.window, track_length=args.track_length,
+                      closed=not args.open,
                       camera_model=args.camera_model, intrinsics=intr,
                       refine_intrinsics=True if args.refine_intrinsics else None, upscale=args.upscale,
                       gamma=args.gamma, background=args.background, max_features=args.max_features,

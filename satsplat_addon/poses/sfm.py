@@ -18,9 +18,14 @@ Choices, each measured on the default scene (docs/sfm.md):
   nearly black) and the empty background is masked (pixels darker than ``background`` on all
   channels, grown by 2 px), so that nothing is detected in the renderer's faint background
   noise, which otherwise matches as a static "watermark" and wrecks the geometry;
-- ``features="tracks"`` (default): corners joined by optical flow between neighbouring frames
-  of the ordered orbit, and across the wrap-around (:mod:`.sfm_tracks`): ~2x SIFT's matches
-  here. ``features="sift"``: SIFT with a low peak threshold, matched over the same orbit pairs
+- ``features="corners"`` (default): corners detected in every frame, joined by optical flow to
+  the next ``window`` frames and across the wrap-around (:mod:`.sfm_tracks`): ~2x SIFT's matches,
+  the most accurate front end measured. ``features="tracks"``: KLT tracks through the ordered
+  orbit, cut every ``track_length`` frames: the only front end that registered the whole default
+  orbit (84 of 84), but 3x less accurately (2.5 % median centre error against 0.86 %); the
+  accuracy of the default is preferred, since a partial result is reported loudly and bad poses
+  are not.
+  ``features="sift"``: SIFT with a low peak threshold, matched over the same orbit pairs
   (``matcher="orbit"``) or COLMAP's sequential / exhaustive matching;
 - ``upscale``: features found on enlarged copies (intrinsics scaled, and scaled back after);
 - pixel thresholds suited to 320x240 (COLMAP's defaults are for megapixel images): RANSAC 1 px,
@@ -46,7 +51,7 @@ from .types import PoseSet
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MATCHERS = ("orbit", "sequential", "exhaustive")
-FEATURES = ("tracks", "sift")
+FEATURES = ("tracks", "corners", "sift")
 MAPPERS = ("incremental", "global")
 STEPS = 4
 
@@ -72,9 +77,10 @@ class SfmResult:
 
 @dataclass(frozen=True)
 class SfmOptions:
-    features: str = "tracks"
+    features: str = "corners"
     matcher: str = "orbit"
     window: int = 6  # orbit pairs: each frame with the next `window` (wrapping around)
+    track_length: int = 6  # tracks: a track continues under a new id after this many frames (0: never)
     closed: bool = True  # the orbit's last frame neighbours its first
     camera_model: str = "PINHOLE"
     intrinsics: Intrinsics | None = None
@@ -99,8 +105,8 @@ class SfmOptions:
                                      ("mapper", self.mapper, MAPPERS)):
             if value not in allowed:
                 raise SatSplatError(f"unknown {name} {value!r} (one of {', '.join(allowed)})")
-        if self.features == "tracks" and self.matcher != "orbit":
-            raise SatSplatError("corner tracks are matched along the orbit: use --matcher orbit, or --features sift")
+        if self.features != "sift" and self.matcher != "orbit":
+            raise SatSplatError(f"{self.features} are matched along the orbit: use --matcher orbit, or --features sift")
         if not 1 <= self.upscale <= 4:
             raise SatSplatError(f"--upscale must be between 1 and 4, got {self.upscale}")
         if not 0.1 <= self.gamma <= 3:
@@ -243,7 +249,7 @@ def run_sfm(images: str | Path, out: str | Path, options: SfmOptions | None = No
             from .sfm_tracks import orbit_pairs
 
             pair_list = orbit_pairs(len(names), opts.window, opts.closed)
-        if opts.features == "tracks":
+        if opts.features != "sift":
             _write_tracks(pycolmap, db_path, names, grays, masks, pair_list, opts, work / "pairs.txt")
             step(2)
             pycolmap.verify_matches(db_path, work / "pairs.txt", verification)
@@ -312,7 +318,7 @@ def run_sfm(images: str | Path, out: str | Path, options: SfmOptions | None = No
 
 
 def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
-    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "closed", "camera_model", "upscale", "gamma",
+    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model", "upscale", "gamma",
                                        "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
                                        "mapper", "min_inliers", "seed")}
     d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
@@ -322,25 +328,32 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
 
 
 def _write_tracks(pycolmap, db_path: Path, names, grays, masks, pairs, opts: SfmOptions, pairs_file: Path) -> None:
-    from .sfm_tracks import detect_corners, flow_matches
+    from .sfm_tracks import common_tracks, detect_corners, flow_matches, track_sequence
 
     s = opts.upscale
-    kps = [detect_corners(g, m, opts.max_features, 3.0 * s) for g, m in zip(grays, masks)]
+    if opts.features == "tracks":
+        kps, ids = track_sequence(grays, masks, opts.max_features, 3.0 * s, fb_px=0.5 * s,
+                                  max_length=opts.track_length)
+    else:
+        kps, ids = [detect_corners(g, m, opts.max_features, 3.0 * s) for g, m in zip(grays, masks)], None
     db = pycolmap.Database.open(db_path)
     try:
-        ids = {im.name: im.image_id for im in db.read_all_images()}
+        img_ids = {im.name: im.image_id for im in db.read_all_images()}
         db.clear_keypoints()
         db.clear_descriptors()
         db.clear_matches()
         db.clear_two_view_geometries()
         for n, k in zip(names, kps):
-            db.write_keypoints(ids[n], (k + 0.5).astype(np.float32))  # OpenCV -> COLMAP pixel convention
+            db.write_keypoints(img_ids[n], (k + 0.5).astype(np.float32))  # OpenCV -> COLMAP pixel convention
         written = []
         for i, j in pairs:
-            m = flow_matches(grays[i], grays[j], kps[i], kps[j], fb_px=0.5 * s, snap_px=1.0 * s)
+            if ids is not None and j - i <= opts.window:  # along the sequence: the tracks both frames see
+                m = common_tracks(ids[i], ids[j])
+            else:  # corners, or across the wrap-around: flow one frame's points onto the other's
+                m = flow_matches(grays[j], grays[i], kps[j], kps[i], fb_px=0.5 * s, snap_px=1.0 * s)[:, ::-1]
             if len(m) < 8:
                 continue
-            a, b = ids[names[i]], ids[names[j]]
+            a, b = img_ids[names[i]], img_ids[names[j]]
             if a > b:
                 a, b, m = b, a, m[:, ::-1]
             db.write_matches(a, b, np.ascontiguousarray(m, dtype=np.uint32))
@@ -395,9 +408,11 @@ def _map(pycolmap, db_path: Path, work: Path, opts: SfmOptions, refine: bool, us
     if use_priors:
         o.use_prior_position = True
         o.use_robust_loss_on_prior_position = True
-    for k, v in opts.extra.items():
-        target = o.mapper if hasattr(o.mapper, k) and not hasattr(o, k) else o
-        setattr(target, k, v)
+    for k, v in opts.extra.items():  # expert pycolmap settings by name (tracking settings are skipped)
+        for target in (o, o.mapper):
+            if hasattr(target, k):
+                setattr(target, k, v)
+                break
     return pycolmap.incremental_mapping(db_path, work / "images", sparse, options=o)
 
 

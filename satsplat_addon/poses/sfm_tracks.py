@@ -1,13 +1,15 @@
-"""Corner tracks for an ordered orbit: Shi-Tomasi corners matched by pyramidal Lucas-Kanade flow.
+"""Corner tracks for an ordered orbit: Shi-Tomasi corners followed by pyramidal Lucas-Kanade flow.
 
 A satellite on black space at inspection resolution offers SIFT ~100 keypoints an image (black
-paint, foil and cells are nearly textureless); corners tracked by optical flow between the
-frames of an ordered orbit give two to three times as many matches, at sub-pixel precision.
-For each image pair in ``pairs`` (an orbit's neighbours, see :func:`orbit_pairs`) the corners
-of the first image are flowed into the second and back; a match is kept when the round trip
-returns within ``fb_px`` and the flowed point lands within ``snap_px`` of a corner of the second
-image (so tracks chain through shared corners), each corner matched once. Keypoints are in
-COLMAP's pixel convention (the top-left pixel's centre is at 0.5, 0.5).
+paint, foil and cells are nearly textureless), and detected corners repeat poorly from frame to
+frame on its dark side. :func:`track_sequence` carries points from each frame to the next by
+forward-backward-consistent flow and adds corners where none are tracked, so a point lives on
+through frames where it would not be detected again; a track is cut (continues under a new id)
+after ``max_length`` frames, because long tracks of points that slide over the surface
+(highlights, limbs) bend the whole model. :func:`flow_matches` joins two frames' points by flow
+that lands within ``snap_px`` of a point of the second frame (the wrap-around pairs of a closed
+orbit, and the ``corners`` front end). Keypoints are returned in OpenCV pixel coordinates (pixel
+centres at integers); the caller adds 0.5 for COLMAP.
 """
 
 from __future__ import annotations
@@ -71,3 +73,56 @@ def flow_matches(g1: np.ndarray, g2: np.ndarray, k1: np.ndarray, k2: np.ndarray,
     m = m[order]
     _, first = np.unique(m[:, 1], return_index=True)
     return m[np.sort(first)].astype(np.int64)
+
+
+def track_sequence(grays: list[np.ndarray], masks: list[np.ndarray | None], max_corners: int, min_distance: float,
+                   fb_px: float, window: int = 21, max_length: int = 0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """KLT tracking through the frames in order: per frame its points (N, 2) and their track ids (N,).
+
+    Points are carried from each frame to the next by forward-backward-consistent flow (so a
+    track keeps its sub-pixel position frame after frame, where fresh detections would wander),
+    and new corners are added where no tracked point is within ``min_distance``.
+    """
+    import cv2
+
+    lk = dict(winSize=(window, window), maxLevel=3,
+              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+    pts_all, ids_all = [], []
+    pts, ids, born = np.zeros((0, 2), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    next_id = 0
+    for f, (g, mask) in enumerate(zip(grays, masks)):
+        if f > 0 and len(pts):
+            q, st, _ = cv2.calcOpticalFlowPyrLK(grays[f - 1], g, pts.reshape(-1, 1, 2), None, **lk)
+            back, st2, _ = cv2.calcOpticalFlowPyrLK(g, grays[f - 1], q, None, **lk)
+            q = q.reshape(-1, 2)
+            ok = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm(back.reshape(-1, 2) - pts, axis=1) < fb_px)
+            h, w = g.shape
+            ok &= (q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] <= h - 1)
+            if mask is not None:
+                xi, yi = np.clip(q[:, 0].round().astype(int), 0, w - 1), np.clip(q[:, 1].round().astype(int), 0, h - 1)
+                ok &= mask[yi, xi] > 0
+            pts, ids, born = q[ok].astype(np.float32), ids[ok], born[ok]
+            if max_length > 0:  # a long track continues under a new id (bounds how far a sliding point reaches)
+                old = f - born >= max_length
+                ids[old] = np.arange(next_id, next_id + old.sum())
+                next_id += int(old.sum())
+                born[old] = f
+        det = detect_corners(g, mask, max_corners, min_distance)
+        if len(det):
+            if len(pts):
+                far = ((det[:, None, :] - pts[None, :, :]) ** 2).sum(2).min(1) >= min_distance ** 2
+                det = det[far]
+            det = det[:max(0, max_corners - len(pts))]
+            pts = np.concatenate([pts, det]).astype(np.float32)
+            ids = np.concatenate([ids, np.arange(next_id, next_id + len(det))])
+            born = np.concatenate([born, np.full(len(det), f)])
+            next_id += len(det)
+        pts_all.append(pts.copy())
+        ids_all.append(ids.copy())
+    return pts_all, ids_all
+
+
+def common_tracks(ids_i: np.ndarray, ids_j: np.ndarray) -> np.ndarray:
+    """(M, 2) keypoint index pairs of the tracks seen in both frames."""
+    _, a, b = np.intersect1d(ids_i, ids_j, assume_unique=True, return_indices=True)
+    return np.stack([a, b], 1).astype(np.int64)
