@@ -1,6 +1,6 @@
 """Structure from motion on inspection orbits against their true poses (issue 16's table).
 
-    python bench/sfm_bench.py [--scenes-dir /work/runs/sfm_scenes] [--cad CAD.glb --labels LABELS.json]
+    python bench/sfm_bench.py [--scenes-dir bench_out/sfm_scenes] [--cad CAD.glb --labels LABELS.json]
                               [--out bench_out/sfm] [--psnr default --iterations 500]
 
 Scenes (84 frames, 320x240): the project's default scene (assets/default_scene), a known-family
@@ -140,7 +140,7 @@ def psnr_pair(scene: Path, sfm_out: Path, work: Path, iterations: int) -> tuple[
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenes-dir", type=Path, default=Path("/work/runs/sfm_scenes"))
+    ap.add_argument("--scenes-dir", type=Path, default=Path("bench_out/sfm_scenes"))
     ap.add_argument("--cad", type=Path, help="the Sentinel-6 CAD model (.glb); never copied into the repository")
     ap.add_argument("--labels", type=Path, help="its label map (JSON)")
     ap.add_argument("--out", type=Path, default=Path("bench_out/sfm"))
