@@ -301,7 +301,10 @@ def run_sfm(images: str | Path, out: str | Path, options: SfmOptions | None = No
         priors=None if priors is None else priors.source)
     if truth_poses is not None:
         report.truth = str(truth_poses.source)
-        report.errors = compare_to_truth(result.poses, truth_poses)
+        try:
+            report.errors = compare_to_truth(result.poses, truth_poses)
+        except SatSplatError as e:  # the model stands; say why it was not compared
+            report.truth = f"{truth_poses.source} (not compared: {e})"
     report.write(out)
     result = SfmResult(result.poses, result.registered, result.images, result.unregistered, result.points, out,
                        report)
