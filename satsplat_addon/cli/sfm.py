@@ -2,42 +2,116 @@
 
 from __future__ import annotations
 
-from .options import integer, positive, seed
+from .options import integer, number, positive, seed
 
 
 def register(sub) -> None:
-    from ..poses.sfm import MATCHERS
+    from ..poses.sfm import FEATURES, MAPPERS, MATCHERS, SfmOptions
 
+    d = SfmOptions()
     p = sub.add_parser("sfm", help="estimate camera poses from images alone (pycolmap SfM, CPU)",
-                       description="SIFT features, sequential or exhaustive matching and incremental mapping with "
-                                   "pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text) and OUT/transforms.json, "
-                                   "ready for `satsplat train --scene OUT`. Minutes for ~80 images.")
-    p.add_argument("--images", required=True, help="folder of images (an orbit, in order)")
+                       description="Features (KLT tracks along the ordered orbit, corners, or SIFT), matching and mapping "
+                                   "with pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
+                                   "OUT/transforms.json and OUT/sfm_report.json (registration, reprojection error, "
+                                   "track lengths, and pose errors when the true poses are known), ready for "
+                                   "`satsplat train --scene OUT`. About a minute for 84 images at 320x240. Exits 2, "
+                                   "after writing the largest model, when images stay unregistered.")
+    p.add_argument("--images", required=True, help="folder of images (an orbit, in order of capture)")
     p.add_argument("--out", required=True, help="output scene folder")
-    p.add_argument("--matcher", default="sequential", choices=MATCHERS,
-                   help="sequential (ordered frames, ~4x faster) or exhaustive")
-    p.add_argument("--camera-model", default="PINHOLE",
-                   help="COLMAP camera model shared by all images (the renderer ignores distortion)")
-    p.add_argument("--overlap", type=integer(1, 10_000, "neighbours"), default=12, help="sequential matching: neighbours matched per image")
-    p.add_argument("--max-features", type=integer(1, 1_000_000, "features"), default=8192, help="SIFT features per image")
-    p.add_argument("--peak-threshold", type=positive, default=0.002,
+    g = p.add_argument_group("camera")
+    g.add_argument("--intrinsics", metavar="FILE",
+                   help="known intrinsics: a scene.json, transforms.json, COLMAP model or JSON {fx,fy,cx,cy,width,"
+                        "height}; held fixed (recommended whenever the camera is known)")
+    g.add_argument("--camera-params", metavar="FX,FY,CX,CY", help="known intrinsics in pixels, held fixed")
+    g.add_argument("--focal", type=positive, help="known focal length in pixels (principal point at the centre)")
+    g.add_argument("--refine-intrinsics", action="store_true", help="refine given intrinsics in bundle adjustment")
+    g.add_argument("--camera-model", default=d.camera_model,
+                   help="COLMAP camera model shared by all images when the intrinsics are unknown (the renderer "
+                        "ignores distortion)")
+    g = p.add_argument_group("features and matching")
+    g.add_argument("--features", default=d.features, choices=FEATURES,
+                   help="corners (default): corners detected in every frame joined by optical flow (the most "
+                        "accurate); tracks: KLT tracks through the ordered frames (registers the most images, less "
+                        "accurately); sift")
+    g.add_argument("--matcher", default=None, choices=MATCHERS,
+                   help="orbit: each frame with the next --window frames, wrapping around (default); sequential or "
+                        "exhaustive: COLMAP's (SIFT only)")
+    g.add_argument("--window", type=integer(1, 1000, "frames"), default=d.window, help="orbit pairs: neighbours matched per image")
+    g.add_argument("--track-length", type=integer(0, 100_000, "frames"), default=d.track_length,
+                   help="tracks: cut a track after this many frames (0: never; long tracks of sliding points bend "
+                        "the model)")
+    g.add_argument("--open", action="store_true", help="the orbit does not close: no wrap-around pairs")
+    g.add_argument("--overlap", type=integer(1, 10_000, "neighbours"), default=d.overlap, help="sequential matching: neighbours per image")
+    g.add_argument("--upscale", type=number(1.0, 4.0), default=d.upscale, help="find features on copies enlarged this much")
+    g.add_argument("--gamma", type=number(0.1, 3.0), default=d.gamma, help="brighten the copies used for features (1: off)")
+    g.add_argument("--background", type=integer(-1, 255, "levels"), default=d.background,
+                   help="mask pixels darker than this (0-255) on every channel as empty space (-1: no mask)")
+    g.add_argument("--max-features", type=integer(1, 1_000_000, "features"), default=d.max_features, help="corners / SIFT features per image")
+    g.add_argument("--peak-threshold", type=positive, default=d.peak_threshold,
                    help="SIFT peak threshold (lower finds more features in dark images; COLMAP: 0.0067)")
+    g = p.add_argument_group("mapping")
+    g.add_argument("--mapper", default=d.mapper, choices=MAPPERS)
+    g.add_argument("--pixel-error", type=positive, default=d.pixel_error,
+                   help="reprojection error (px at the input size) for triangulation and filtering")
+    g.add_argument("--min-inliers", type=integer(3, 100_000, "inliers"), default=d.min_inliers, help="2D-3D inliers to register an image")
+    g.add_argument("--priors", metavar="FILE",
+                   help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
+    g = p.add_argument_group("output")
+    g.add_argument("--truth", help="true poses to compare against (default: a scene.json scene beside --images)")
+    g.add_argument("--no-truth", action="store_true", help="do not look for true poses beside the images")
+    g.add_argument("--allow-partial", action="store_true", help="exit 0 even when some images stay unregistered")
     p.add_argument("--threads", type=integer(-1, 1024, "threads"), default=-1, help="threads (-1: all)")
     p.add_argument("--seed", type=seed, default=0)
     p.set_defaults(func=run)
 
 
+def options_from_args(args):
+    from ..errors import SatSplatError
+    from ..poses.sfm import SfmOptions
+    from ..poses.sfm_inputs import focal_intrinsics, parse_camera_params, read_intrinsics
+
+    given = [k for k in ("intrinsics", "camera_params", "focal") if getattr(args, k) is not None]
+    if len(given) > 1:
+        raise SatSplatError(f"give one of --intrinsics, --camera-params, --focal (got {', '.join(given)})")
+    intr = None
+    if args.intrinsics is not None:
+        intr = read_intrinsics(args.intrinsics)
+    elif args.camera_params is not None:
+        intr = parse_camera_params(args.camera_params)
+    elif args.focal is not None:
+        intr = focal_intrinsics(args.focal, args.images)
+    matcher = args.matcher or "orbit"
+    return SfmOptions(features=args.features, matcher=matcher, window=args.window, track_length=args.track_length,
+                      closed=not args.open,
+                      camera_model=args.camera_model, intrinsics=intr,
+                      refine_intrinsics=True if args.refine_intrinsics else None, upscale=args.upscale,
+                      gamma=args.gamma, background=args.background, max_features=args.max_features,
+                      peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
+                      mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
+                      seed=args.seed)
+
+
 def run(args) -> int:
+    from ..poses.sfm import SfmIncomplete, run_sfm
+    from ..poses.sfm_report import find_truth
+
     from ..errors import SatSplatError
     from ..io.outputs import check_output_dir
-    from ..poses.sfm import run_sfm
 
     if args.threads == 0:
         raise SatSplatError("--threads must be -1 (all cores) or a number of threads, got 0")
     check_output_dir(args.out, "scene folder")
-    r = run_sfm(args.images, args.out, matcher=args.matcher, camera_model=args.camera_model, overlap=args.overlap,
-                max_features=args.max_features, peak_threshold=args.peak_threshold, threads=args.threads, seed=args.seed)
-    print(f"registered {r.registered} of {r.images} images, {r.points} 3D points -> {r.out}")
+    opts = options_from_args(args)
+    truth = args.truth
+    if truth is None and not args.no_truth:
+        truth = find_truth(args.images)
+    try:
+        r = run_sfm(args.images, args.out, opts, truth=truth, allow_partial=args.allow_partial)
+    except SfmIncomplete as e:
+        print(e.result.report.summary())
+        raise
+    print(r.report.summary())
+    print(f"-> {r.out} (report: {r.out / 'sfm_report.json'})")
     if r.unregistered:
         print(f"not registered: {', '.join(r.unregistered[:10])}{' ...' if len(r.unregistered) > 10 else ''}")
     return 0

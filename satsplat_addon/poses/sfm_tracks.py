@@ -1,0 +1,128 @@
+"""Corner tracks for an ordered orbit: Shi-Tomasi corners followed by pyramidal Lucas-Kanade flow.
+
+A satellite on black space at inspection resolution offers SIFT ~100 keypoints an image (black
+paint, foil and cells are nearly textureless), and detected corners repeat poorly from frame to
+frame on its dark side. :func:`track_sequence` carries points from each frame to the next by
+forward-backward-consistent flow and adds corners where none are tracked, so a point lives on
+through frames where it would not be detected again; a track is cut (continues under a new id)
+after ``max_length`` frames, because long tracks of points that slide over the surface
+(highlights, limbs) bend the whole model. :func:`flow_matches` joins two frames' points by flow
+that lands within ``snap_px`` of a point of the second frame (the wrap-around pairs of a closed
+orbit, and the ``corners`` front end). Keypoints are returned in OpenCV pixel coordinates (pixel
+centres at integers); the caller adds 0.5 for COLMAP.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def orbit_pairs(n: int, window: int, closed: bool = True) -> list[tuple[int, int]]:
+    """Index pairs (i, i+1..i+window), wrapping past the last frame when ``closed``."""
+    window = max(1, min(int(window), n - 1))
+    pairs = set()
+    for i in range(n):
+        for d in range(1, window + 1):
+            j = i + d
+            if j >= n:
+                if not closed:
+                    break
+                j -= n
+            if i != j:
+                pairs.add((min(i, j), max(i, j)))
+    return sorted(pairs)
+
+
+def detect_corners(gray: np.ndarray, mask: np.ndarray | None, max_corners: int, min_distance: float,
+                   quality: float = 2e-4) -> np.ndarray:
+    """(N, 2) float32 sub-pixel corners in OpenCV pixel coordinates (pixel centres at integers)."""
+    import cv2
+
+    c = cv2.goodFeaturesToTrack(gray, max_corners, quality, min_distance, mask=mask, blockSize=3)
+    if c is None:
+        return np.zeros((0, 2), np.float32)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 20, 0.01)
+    c = cv2.cornerSubPix(gray, c.reshape(-1, 1, 2).astype(np.float32), (3, 3), (-1, -1), crit)
+    return c.reshape(-1, 2).astype(np.float32)
+
+
+def flow_matches(g1: np.ndarray, g2: np.ndarray, k1: np.ndarray, k2: np.ndarray, fb_px: float, snap_px: float,
+                 window: int = 21) -> np.ndarray:
+    """(M, 2) index pairs (into k1, k2) of corners joined by forward-backward-consistent flow."""
+    import cv2
+
+    if len(k1) == 0 or len(k2) == 0:
+        return np.zeros((0, 2), np.int64)
+    lk = dict(winSize=(window, window), maxLevel=3,
+              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+    q, st, _ = cv2.calcOpticalFlowPyrLK(g1, g2, k1.reshape(-1, 1, 2), None, **lk)
+    back, st2, _ = cv2.calcOpticalFlowPyrLK(g2, g1, q, None, **lk)
+    q, back = q.reshape(-1, 2), back.reshape(-1, 2)
+    ok = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm(back - k1, axis=1) < fb_px)
+    src = np.nonzero(ok)[0]
+    if len(src) == 0:
+        return np.zeros((0, 2), np.int64)
+    d2 = ((q[src][:, None, :] - k2[None, :, :]) ** 2).sum(2)
+    nn = d2.argmin(1)
+    near = d2[np.arange(len(nn)), nn] < snap_px ** 2
+    m = np.stack([src[near], nn[near]], 1)
+    if len(m) == 0:
+        return m.astype(np.int64)
+    # one match per corner of the second image: the closest
+    order = np.argsort(d2[np.nonzero(near)[0], m[:, 1]], kind="stable")
+    m = m[order]
+    _, first = np.unique(m[:, 1], return_index=True)
+    return m[np.sort(first)].astype(np.int64)
+
+
+def track_sequence(grays: list[np.ndarray], masks: list[np.ndarray | None], max_corners: int, min_distance: float,
+                   fb_px: float, window: int = 21, max_length: int = 0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """KLT tracking through the frames in order: per frame its points (N, 2) and their track ids (N,).
+
+    Points are carried from each frame to the next by forward-backward-consistent flow (so a
+    track keeps its sub-pixel position frame after frame, where fresh detections would wander),
+    and new corners are added where no tracked point is within ``min_distance``.
+    """
+    import cv2
+
+    lk = dict(winSize=(window, window), maxLevel=3,
+              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+    pts_all, ids_all = [], []
+    pts, ids, born = np.zeros((0, 2), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    next_id = 0
+    for f, (g, mask) in enumerate(zip(grays, masks)):
+        if f > 0 and len(pts):
+            q, st, _ = cv2.calcOpticalFlowPyrLK(grays[f - 1], g, pts.reshape(-1, 1, 2), None, **lk)
+            back, st2, _ = cv2.calcOpticalFlowPyrLK(g, grays[f - 1], q, None, **lk)
+            q = q.reshape(-1, 2)
+            ok = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm(back.reshape(-1, 2) - pts, axis=1) < fb_px)
+            h, w = g.shape
+            ok &= (q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] <= h - 1)
+            if mask is not None:
+                xi, yi = np.clip(q[:, 0].round().astype(int), 0, w - 1), np.clip(q[:, 1].round().astype(int), 0, h - 1)
+                ok &= mask[yi, xi] > 0
+            pts, ids, born = q[ok].astype(np.float32), ids[ok], born[ok]
+            if max_length > 0:  # a long track continues under a new id (bounds how far a sliding point reaches)
+                old = f - born >= max_length
+                ids[old] = np.arange(next_id, next_id + old.sum())
+                next_id += int(old.sum())
+                born[old] = f
+        det = detect_corners(g, mask, max_corners, min_distance)
+        if len(det):
+            if len(pts):
+                far = ((det[:, None, :] - pts[None, :, :]) ** 2).sum(2).min(1) >= min_distance ** 2
+                det = det[far]
+            det = det[:max(0, max_corners - len(pts))]
+            pts = np.concatenate([pts, det]).astype(np.float32)
+            ids = np.concatenate([ids, np.arange(next_id, next_id + len(det))])
+            born = np.concatenate([born, np.full(len(det), f)])
+            next_id += len(det)
+        pts_all.append(pts.copy())
+        ids_all.append(ids.copy())
+    return pts_all, ids_all
+
+
+def common_tracks(ids_i: np.ndarray, ids_j: np.ndarray) -> np.ndarray:
+    """(M, 2) keypoint index pairs of the tracks seen in both frames."""
+    _, a, b = np.intersect1d(ids_i, ids_j, assume_unique=True, return_indices=True)
+    return np.stack([a, b], 1).astype(np.int64)
