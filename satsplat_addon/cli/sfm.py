@@ -8,7 +8,8 @@ def register(sub) -> None:
 
     d = SfmOptions()
     p = sub.add_parser("sfm", help="estimate camera poses from images alone (pycolmap SfM, CPU)",
-                       description="Features (KLT tracks along the ordered orbit, corners, or SIFT), matching and mapping "
+                       description="Features (corners or KLT tracks along the ordered orbit, or SIFT), matching and "
+                                   "mapping "
                                    "with pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
                                    "OUT/transforms.json and OUT/sfm_report.json (registration, reprojection error, "
                                    "track lengths, and pose errors when the true poses are known), ready for "

@@ -51,7 +51,7 @@ from .types import PoseSet
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MATCHERS = ("orbit", "sequential", "exhaustive")
-FEATURES = ("tracks", "corners", "sift")
+FEATURES = ("corners", "tracks", "sift")
 MAPPERS = ("incremental", "global")
 STEPS = 4
 
@@ -321,7 +321,8 @@ def run_sfm(images: str | Path, out: str | Path, options: SfmOptions | None = No
 
 
 def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
-    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model", "upscale", "gamma",
+    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model",
+                                       "upscale", "gamma",
                                        "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
                                        "mapper", "min_inliers", "seed")}
     d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
