@@ -50,7 +50,7 @@ from .sfm_report import SfmReport, compare_to_truth, track_stats
 from .types import PoseSet
 
 MATCHERS = ("orbit", "sequential", "exhaustive")
-FEATURES = ("tracks", "corners", "sift")
+FEATURES = ("corners", "tracks", "sift")
 MAPPERS = ("incremental", "global")
 STEPS = 4
 
@@ -334,7 +334,8 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
 
 
 def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
-    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model", "upscale", "gamma",
+    d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model",
+                                       "upscale", "gamma",
                                        "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
                                        "mapper", "min_inliers", "seed")}
     d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
