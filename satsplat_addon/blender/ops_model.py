@@ -59,25 +59,31 @@ def remove_preview() -> None:
         remove_object(obj)
 
 
-def show_preview(context, path, limit: int):
-    """Replace the preview object by the ``limit`` most opaque Gaussians of ``path``."""
-    xyz, rgba = preview_points(path, limit)
-    remove_preview()
-    mesh = bpy.data.meshes.new(MODEL_OBJECT)
+def points_object(context, name: str, xyz: np.ndarray, rgba: np.ndarray, role: str, radius: float = 0.002):
+    """A point-cloud object: a mesh of ``xyz`` with a ``Col`` attribute (sRGB ``rgba`` in 0-1) drawn
+    as points of ``radius`` x the cloud's extent by the *Mesh to Points* modifier."""
+    mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(len(xyz))
-    mesh.vertices.foreach_set("co", xyz.astype(np.float32).reshape(-1))
+    mesh.vertices.foreach_set("co", np.asarray(xyz, dtype=np.float32).reshape(-1))
     colours = mesh.color_attributes.new(COLOUR_ATTRIBUTE, "BYTE_COLOR", "POINT")
-    colours.data.foreach_set("color_srgb", rgba.reshape(-1))
+    colours.data.foreach_set("color_srgb", np.asarray(rgba, dtype=np.float32).reshape(-1))
     mesh.color_attributes.active_color = colours
     mesh.update()
-    obj = bpy.data.objects.new(MODEL_OBJECT, mesh)
-    obj[ROLE] = "model"
+    obj = bpy.data.objects.new(name, mesh)
+    obj[ROLE] = role
     context.scene.collection.objects.link(obj)
     extent = float(np.linalg.norm(xyz.max(axis=0) - xyz.min(axis=0))) if len(xyz) > 1 else 1.0
     mod = obj.modifiers.new("SatSplat Points", "NODES")
     mod.node_group = _points_node_group()
-    mod[mod.node_group.interface.items_tree["Radius"].identifier] = max(extent, 1e-6) * 0.002
+    mod[mod.node_group.interface.items_tree["Radius"].identifier] = max(extent, 1e-6) * radius
     return obj
+
+
+def show_preview(context, path, limit: int):
+    """Replace the preview object by the ``limit`` most opaque Gaussians of ``path``."""
+    xyz, rgba = preview_points(path, limit)
+    remove_preview()
+    return points_object(context, MODEL_OBJECT, xyz, rgba, "model")
 
 
 def import_model(context, path: str, preview: bool = True, limit: int = 20000):

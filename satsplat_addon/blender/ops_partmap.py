@@ -13,7 +13,7 @@ from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..partmap.ply import CLASS_COLORS, read_partmap_ply
-from .ops_model import COLOUR_ATTRIBUTE, _points_node_group
+from .ops_model import points_object
 from .operators import reports_errors
 from .props import ROLE
 from .scene_data import remove_object
@@ -29,21 +29,8 @@ def show_partmap(context, path: str, labelled_only: bool = False):
     old = bpy.data.objects.get(PARTMAP_OBJECT)
     if old is not None:
         remove_object(old)
-    mesh = bpy.data.meshes.new(PARTMAP_OBJECT)
-    mesh.vertices.add(len(xyz))
-    mesh.vertices.foreach_set("co", xyz.astype(np.float32).reshape(-1))
-    rgba = np.concatenate([CLASS_COLORS[cls] / 255.0, np.ones((len(cls), 1))], axis=1).astype(np.float32)
-    colours = mesh.color_attributes.new(COLOUR_ATTRIBUTE, "BYTE_COLOR", "POINT")
-    colours.data.foreach_set("color_srgb", rgba.reshape(-1))
-    mesh.color_attributes.active_color = colours
-    mesh.update()
-    obj = bpy.data.objects.new(PARTMAP_OBJECT, mesh)
-    obj[ROLE] = "partmap"
-    context.scene.collection.objects.link(obj)
-    extent = float(np.linalg.norm(xyz.max(axis=0) - xyz.min(axis=0))) if len(xyz) > 1 else 1.0
-    mod = obj.modifiers.new("SatSplat Points", "NODES")
-    mod.node_group = _points_node_group()
-    mod[mod.node_group.interface.items_tree["Radius"].identifier] = max(extent, 1e-6) * 0.003
+    rgba = np.concatenate([CLASS_COLORS[cls] / 255.0, np.ones((len(cls), 1))], axis=1)
+    obj = points_object(context, PARTMAP_OBJECT, xyz, rgba, "partmap", radius=0.003)
     return obj, int(keep.sum())
 
 
