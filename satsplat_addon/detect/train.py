@@ -246,6 +246,7 @@ def train_detector(settings: TrainSettings, out_dir: str | os.PathLike,
     except Exception as e:  # ultralytics raises plain exceptions for a bad dataset yaml
         raise SatSplatError(f"ultralytics rejects this dataset: {str(e).splitlines()[0][:300]}", data_yaml) from None
     names = [data["names"][i] for i in range(len(data["names"]))]
+    check_exported_names(names, data_yaml)  # refused before hours of training, not after the export
     check_training_data(data, data_yaml)
 
     model = YOLO(str(last) if resume else settings.model, task="detect")
