@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .design import Part
+from .design import BUS_SHAPES, Part
 
 _UV0 = (0.0, 0.0)
 
@@ -409,34 +409,19 @@ def _rod(m: MeshData, p: dict) -> None:
     m.add_tube(p["radius"], 0.0, p["length"], 12, 0)
 
 
+_BUILDERS = {"panel_wing": _panel_wing, "disc_array": _disc_array, "dish": _dish, "horn": _horn,
+             "patch_array": _patch_array, "nozzle": _nozzle, "helix": _helix, "hall_thruster": _hall_thruster,
+             "ion_thruster": _ion_thruster, "star_tracker": _star_tracker, "rod": _rod}
+
+
 def part_mesh(part: Part) -> MeshData:
     """The part's mesh in its local frame."""
     m = MeshData()
     s, p = part.shape, part.params
-    if s in ("box", "hex_prism", "oct_prism", "cylinder"):
+    if s in BUS_SHAPES:
         _bus(m, p, s)
-    elif s == "panel_wing":
-        _panel_wing(m, p)
-    elif s == "disc_array":
-        _disc_array(m, p)
-    elif s == "dish":
-        _dish(m, p)
-    elif s == "horn":
-        _horn(m, p)
-    elif s == "patch_array":
-        _patch_array(m, p)
-    elif s == "nozzle":
-        _nozzle(m, p)
-    elif s == "helix":
-        _helix(m, p)
-    elif s == "hall_thruster":
-        _hall_thruster(m, p)
-    elif s == "ion_thruster":
-        _ion_thruster(m, p)
-    elif s == "star_tracker":
-        _star_tracker(m, p)
     else:
-        _rod(m, p)
+        _BUILDERS.get(s, _rod)(m, p)
     n_mat = len(part.materials)
     m.materials = [min(k, n_mat - 1) for k in m.materials]
     return m

@@ -190,6 +190,15 @@ def _free_faces(faces: dict[str, Face], exclude: tuple[str, ...] = ()) -> list[F
     return [f for n, f in faces.items() if not f.full and n not in exclude]
 
 
+def _dish_params(fam, rng, r: float) -> dict:
+    """A parabolic reflector of radius ``r``: depth, feed struts, and offset-fed with the family's probability."""
+    params = {"radius": r, "depth": r * _u(rng, fam.dish_depth), "thickness": 0.02, "feed": True,
+              "struts": int(rng.integers(3, 5)), "base": 0.0}
+    if fam.dish_offset > 0 and rng.random() < fam.dish_offset:
+        params["offset"] = _u(rng, (0.6, 1.1))
+    return params
+
+
 def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width: float) -> bool:
     candidates = _free_faces(faces, exclude=("side90", "side270"))
     rng.shuffle(candidates)
@@ -205,11 +214,7 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
             boom = _u(rng, fam.boom_dish_length)
             b.add("dish_boom", None, "rod", {"radius": _u(rng, (0.03, 0.05)), "length": boom + 0.02}, p, face.frame,
                   (make_material("aluminium", rng),))
-            r = _u(rng, fam.dish_radius)
-            params = {"radius": r, "depth": r * _u(rng, fam.dish_depth), "thickness": 0.02, "feed": True,
-                      "struts": int(rng.integers(3, 5)), "base": 0.0}
-            if fam.dish_offset > 0 and rng.random() < fam.dish_offset:
-                params["offset"] = _u(rng, (0.6, 1.1))
+            params = _dish_params(fam, rng, _u(rng, fam.dish_radius))
             aim = face.frame @ rotation_about("x", _u(rng, (-1.3, 1.3))) @ rotation_about("y", _u(rng, (-0.4, 0.4)))
             b.add("dish", "antenna", "dish", params, p + (boom + 0.02) * face.normal, aim,
                   (make_material("dish_reflector", rng), make_material(str(rng.choice(["mli_gold", "black_paint",
@@ -255,11 +260,7 @@ def _antenna(b: _Builder, fam, rng, kind: str, faces: dict[str, Face], bus_width
                 b.add("mast", None, "rod", {"radius": _u(rng, (0.03, 0.05)), "length": mast + 0.02}, p, face.frame,
                       (make_material("aluminium", rng),))
                 p = p + mast * face.normal
-            params = {"radius": r, "depth": r * _u(rng, fam.dish_depth), "thickness": 0.02, "feed": True,
-                      "struts": int(rng.integers(3, 5)), "base": 0.0}
-            if fam.dish_offset > 0 and rng.random() < fam.dish_offset:
-                params["offset"] = _u(rng, (0.6, 1.1))
-            b.add("dish", "antenna", "dish", params,
+            b.add("dish", "antenna", "dish", _dish_params(fam, rng, r),
                   p, face.frame @ tilt, (make_material("dish_reflector", rng),
                                          make_material(str(rng.choice(["mli_gold", "black_paint"])), rng)))
             return True
