@@ -9,7 +9,9 @@ No Blender binary is on the test machines, so this emulates what one does with a
 * the script runs in ``__main__`` (``runpy.run_path``) with ``sys.argv`` = Blender's own arguments,
   then ``--``, then ARGS;
 * neither the script's folder nor the repository is on ``sys.path``, and the editable install of
-  the repository is taken off ``sys.meta_path``: what the script imports it must find by itself.
+  the repository is taken off ``sys.meta_path``: what the script imports it must find by itself;
+* torch cannot be imported (Blender's Python ships none) unless SATSPLAT_BLENDER_TORCH=1, which
+  stands for a user who pointed the add-on preferences at a torch ``site-packages``.
 
 Afterwards REPORT.json records the exit code, every SatSplat class the script registered and
 where from, whether the repository's ``satsplat_addon`` was imported, and the modules of the
@@ -38,6 +40,9 @@ def _isolate(script: Path) -> None:
 def main(report: str, script: str, *args: str) -> int:
     path = Path(script)
     _isolate(path)
+    if os.environ.get("SATSPLAT_BLENDER_TORCH") != "1":
+        for name in ("torch", "torchvision"):
+            sys.modules[name] = None  # `import torch` raises ImportError, as in Blender's own Python
     import bpy
 
     import addon_utils  # Blender's own module, importable once bpy is
@@ -66,6 +71,7 @@ def main(report: str, script: str, *args: str) -> int:
     Path(report).write_text(json.dumps({
         "code": code, "enabled_before": enabled_before, "registered": registered, "operators_after": ops,
         "repo_package": getattr(repo_pkg, "__file__", None) if repo_pkg else None,
+        "torch_loaded": sys.modules.get("torch") is not None,
     }))
     for name in enabled_before:
         addon_utils.disable(name, default_set=False)

@@ -89,11 +89,12 @@ def install_extension(zip_path: Path, user: Path) -> Path:
     return user / "extensions" / "user_default" / "satsplat"
 
 
-def blender_p(script: Path, *args, user: Path, cwd: Path, timeout: int = 300):
+def blender_p(script: Path, *args, user: Path, cwd: Path, timeout: int = 300, torch: bool = False):
     """``blender -b -P script -- args`` emulated under the bpy module (tests/_blender_p.py) with
-    BLENDER_USER_RESOURCES=user; returns the finished process and the emulator's report."""
+    BLENDER_USER_RESOURCES=user, without torch (as Blender ships) unless ``torch``; returns the
+    finished process and the emulator's report."""
     report = Path(tempfile.mkstemp(suffix=".json", dir=cwd)[1])
-    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user)}
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user), "SATSPLAT_BLENDER_TORCH": "1" if torch else "0"}
     env.pop("PYTHONPATH", None)
     r = subprocess.run([sys.executable, str(Path(__file__).with_name("_blender_p.py")), str(report), str(script),
                         *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd, timeout=timeout)

@@ -6,8 +6,11 @@ bpy module by tests/_blender_p.py: in ``__main__``, the script's folder and the 
 * ``installed``: the extension zip built by Blender's own tool, installed and enabled through
   ``bpy.ops.extensions`` -- the script drives that copy and registers nothing itself.
 
-Every step script in both; the whole pipeline equals ``satsplat run`` in both. No Blender binary
-is on the test machines: the bpy module stands in for it.
+Every step script in both; the whole pipeline equals ``satsplat run`` in both, byte for byte. As
+in Blender's own Python, torch cannot be imported (the emulator blocks it): the scripts render on
+the compiled CPU rasterizer the extension ships, and only training is run with torch (a user who
+set torch's site-packages in the preferences). No Blender binary is on the test machines: the bpy
+module stands in for it.
 """
 
 import json
@@ -44,13 +47,15 @@ def user(request, tmp_path_factory):
     return request.param, user
 
 
-def headless(user, script, *args, cwd, ok=True):
-    """Run ``headless/<script>`` as Blender would; check which copy of the add-on it used."""
+def headless(user, script, *args, cwd, ok=True, torch=False):
+    """Run ``headless/<script>`` as Blender would (without torch unless ``torch``); check which
+    copy of the add-on it used."""
     mode, folder = user
-    r, report = blender_p(HEADLESS / script, *args, user=folder, cwd=cwd)
+    r, report = blender_p(HEADLESS / script, *args, user=folder, cwd=cwd, torch=torch)
     if ok:
         assert r.returncode == 0, r.stdout + r.stderr
     assert report, r.stdout + r.stderr
+    assert report["torch_loaded"] is torch, report
     if mode == "installed":  # the enabled extension's operators, nothing registered beside them
         assert report["enabled_before"] == [EXTENSION]
         assert report["registered"] == [] and report["repo_package"] is None, report
@@ -128,7 +133,7 @@ def test_train_and_synth_scripts(user, tmp_path):
     settings.write_text(json.dumps(dict(threads=1, coarse_iterations=0, densify_from=5, densify_every=5, eval_every=0,
                                         checkpoint_every=0)))
     headless(user, "train.py", "--scene", train_scene, "--out", tmp_path / "m.ply", "--iterations", "6",
-             "--threads", "1", "--settings", settings, cwd=tmp_path)
+             "--threads", "1", "--settings", settings, cwd=tmp_path, torch=True)
     assert read_ply(tmp_path / "m.ply").sh_degree == 1
     headless(user, "synth_scene.py", "--out", tmp_path / "synth", "--family", "unknown", "--seed", "1", "--frames",
              "2", "--width", "48", "--height", "36", "--samples", "1", "--no-denoise", cwd=tmp_path)

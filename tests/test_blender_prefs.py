@@ -77,15 +77,20 @@ print("defaults ok")
     assert "defaults ok" in run_script(script, tmp_path).stdout
 
 
-def test_without_torch_everything_but_rendering_works(tmp_path):
-    scene = build_tiny_scene(tmp_path / "scene", n=4, width=96, height=72, gaussians=800)
-    script = f"""
+_BLOCKER = """
 import sys, importlib.abc
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
-        if name == "torch" or name.startswith("torch."):
-            raise ModuleNotFoundError("No module named 'torch' (blocked)")
+        if name.split(".")[0] in {blocked!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}} (blocked)")
 sys.meta_path.insert(0, Block())
+"""
+
+
+def test_without_torch_every_step_works_and_renders_what_torch_renders(tmp_path):
+    """Blender's Python has no torch: the extension renders on the compiled rasterizer, the same files."""
+    scene = build_tiny_scene(tmp_path / "scene", n=4, width=96, height=72, gaussians=800)
+    script = _BLOCKER.format(blocked=["torch"]) + f"""
 import bpy, satsplat_addon
 from _panel_text import panel_text, poll_message
 bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -97,20 +102,56 @@ try:
     p.rig_m = 2  # live preview
     assert len([o for o in bpy.data.objects if o.get("satsplat_role") == "rig"]) == 8
     assert bpy.ops.satsplat.export_rig(directory={str(tmp_path / "rig")!r}) == {{"FINISHED"}}
-    msg = "torch is not available: set its site-packages in the add-on preferences or install it"
-    assert poll_message(bpy.types.SATSPLAT_OT_render_rig) == msg, poll_message(bpy.types.SATSPLAT_OT_render_rig)
     p.out_dir, p.detector_path, p.detect_conf = {str(tmp_path / "out")!r}, {str(TINY_DETECTOR)!r}, 0.01
+    assert bpy.types.SATSPLAT_OT_render_rig.poll(bpy.context), poll_message(bpy.types.SATSPLAT_OT_render_rig)
+    assert bpy.ops.satsplat.render_rig() == {{"FINISHED"}}
+    try:
+        bpy.ops.satsplat.render_rig(device="cuda")
+        raise AssertionError("cuda without torch was accepted")
+    except RuntimeError as e:
+        assert "needs torch" in str(e), e
     assert bpy.ops.satsplat.detect() == {{"FINISHED"}}
-    p.methods = {{"real", "tta"}}
+    p.methods = {{"real", "tta", "satsplat"}}
     assert bpy.ops.satsplat.ensemble() == {{"FINISHED"}}
     assert "frame_00000 [TTA]" in bpy.data.images
-    assert msg in panel_text()
+    assert "torch is not available" in panel_text()  # training still needs it, and says so
 finally:
     satsplat_addon.unregister()
-print("torch imported:", "torch" in sys.modules)
+print("torch imported:", sys.modules.get("torch") is not None)
 """
     r = run_script(script, tmp_path)
     assert "torch imported: False" in r.stdout, r.stdout
+    renders = sorted((tmp_path / "out" / "rigs").glob("*/renders/*.png"))
+    assert len(renders) == 8
+    from satsplat_addon.gaussians.ply import read_ply
+    from satsplat_addon.rig import read_rig
+    from satsplat_addon.render import render_rig
+
+    rig = read_rig(renders[0].parents[1] / "rig")
+    render_rig(read_ply(scene / "gaussians.ply"), rig.cameras, tmp_path / "with_torch")
+    for png in renders:  # what the extension rendered without torch is what torch renders
+        assert png.read_bytes() == (tmp_path / "with_torch" / png.name).read_bytes(), png.name
+
+
+def test_without_torch_and_numba_rendering_is_disabled_with_a_reason(tmp_path):
+    scene = build_tiny_scene(tmp_path / "scene", n=3, width=48, height=36, gaussians=200)
+    script = _BLOCKER.format(blocked=["torch", "numba"]) + f"""
+import bpy, satsplat_addon
+from _panel_text import panel_text, poll_message
+bpy.ops.wm.read_factory_settings(use_empty=True)
+satsplat_addon.register()
+try:
+    assert bpy.ops.satsplat.import_poses(filepath={str(scene)!r}) == {{"FINISHED"}}
+    assert bpy.ops.satsplat.import_model(filepath={str(scene / "gaussians.ply")!r}) == {{"FINISHED"}}
+    bpy.context.scene.satsplat.rig_m = 2
+    print("poll:", poll_message(bpy.types.SATSPLAT_OT_render_rig))
+    print("view:", poll_message(bpy.types.SATSPLAT_OT_render_view))
+finally:
+    satsplat_addon.unregister()
+"""
+    r = run_script(script, tmp_path)
+    for line in ("poll: No 3DGS renderer: numba", "view: No 3DGS renderer: numba"):
+        assert line in r.stdout, r.stdout
 
 
 def _probe_wheel(folder: Path) -> Path:

@@ -37,6 +37,16 @@ def torch(context) -> str | None:
     return None if torch_env.torch_available() else torch_env.torch_missing_message()
 
 
+def renderer(context) -> str | None:
+    """Rendering needs torch or the compiled rasterizer (numba, whose wheel the extension ships)."""
+    from ..render.backends import numba_installed
+
+    if torch_env.torch_available() or numba_installed():
+        return None
+    return ("No 3DGS renderer: numba (shipped with the extension) is missing and torch is not available; "
+            "reinstall the extension, or set torch's site-packages in the add-on preferences")
+
+
 def rig(context) -> str | None:
     return None if objects_with_role("rig") else "Build a rig first"
 
@@ -131,7 +141,7 @@ def cameras_to_render(context) -> list:
     return [context.scene.camera] if context.scene.camera is not None else []
 
 
-CHECKS = {"poses": poses, "model": model, "torch": torch, "rig": rig, "camera": camera, "output": output,
+CHECKS = {"poses": poses, "model": model, "torch": torch, "renderer": renderer, "rig": rig, "camera": camera, "output": output,
           "detector": detector, "images": images, "detections": detections, "methods": methods, "tta": tta}
 
 

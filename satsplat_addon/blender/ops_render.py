@@ -1,4 +1,4 @@
-"""Render cameras through the embedded torch 3DGS renderer into files and Blender images.
+"""Render cameras through the embedded 3DGS renderer into files and Blender images.
 
 ``satsplat.render_rig`` renders every rig camera into ``<output>/rigs/<rig key>/renders`` (and
 writes the rig beside them, as ``satsplat run`` does); ``satsplat.render_view`` renders the
@@ -7,6 +7,10 @@ In the UI both are modal, one camera per timer tick, with the progress bar and E
 background mode they block. Images already up to date are kept (the renderer's cache). Blender
 images are made for what the panel's frame shows: that frame's renders (rig) or every
 selected camera (view).
+
+Without torch (a plain extension install) the model is read as numpy arrays and rendered on the
+compiled CPU rasterizer (numba, shipped as a wheel): the same files as with torch. torch is
+needed only for a CUDA device (and for training).
 """
 
 from __future__ import annotations
@@ -28,14 +32,26 @@ from .needs import Needs, cameras_to_render
 from .scene_data import objects_with_role
 
 
-def _load_model(context):
-    from ..gaussians import read_ply
+def _load_model(context, device_name: str):
+    """(model, its file digest, the device to render on): a torch model on the preferences'
+    device when torch is available, else numpy arrays for the compiled CPU rasterizer."""
     from ..io.cache import file_digest
+    from ..torch_env import torch_available
 
     path = session.model_file(context)
     if path is None or not path.is_file():
         raise SatSplatError("no 3DGS model: import one first", path)
-    return read_ply(path), file_digest(path)
+    if torch_available():
+        from ..gaussians.ply import read_ply
+
+        return read_ply(path), file_digest(path), session.device(context, device_name)
+    wanted = device_name or session.preferences(context).device
+    if wanted not in ("", "auto", "cpu"):
+        raise SatSplatError(f"rendering on {wanted!r} needs torch: set its site-packages in the add-on "
+                            "preferences or install it (without torch the CPU renders)")
+    from ..gaussians.ply import read_ply_arrays
+
+    return read_ply_arrays(path), file_digest(path), None
 
 
 class RenderJobOperator(JobOperator):
@@ -47,8 +63,8 @@ class RenderJobOperator(JobOperator):
 
     def start(self, context) -> Job:
         cams, folders, self._show = self.plan(context)
-        model, model_id = _load_model(context)
-        steps = render_steps(model, cams, folders, model_id, session.device(context, self.device))
+        model, model_id, device = _load_model(context, self.device)
+        steps = render_steps(model, cams, folders, model_id, device)
         self._rendered = 0
         return Job(((i + 1, (cam, png, fresh)) for i, (cam, (png, fresh)) in enumerate(zip(cams, steps))),
                    len(cams), "render")
@@ -75,7 +91,7 @@ class SATSPLAT_OT_render_rig(Needs, RenderJobOperator, bpy.types.Operator):
     bl_idname = "satsplat.render_rig"
     bl_label = "Render Rig"
     bl_options = {"REGISTER"}
-    needs = ("poses", "rig", "model", "torch", "output")
+    needs = ("poses", "rig", "model", "renderer", "output")
 
     def plan(self, context):
         st = session.rig_state(context)
@@ -97,7 +113,7 @@ class SATSPLAT_OT_render_view(Needs, RenderJobOperator, bpy.types.Operator):
     bl_idname = "satsplat.render_view"
     bl_label = "Render Selected Cameras"
     bl_options = {"REGISTER"}
-    needs = ("camera", "model", "torch", "output")
+    needs = ("camera", "model", "renderer", "output")
 
     camera: StringProperty(name="Camera", default="", description="This camera object (empty: the selected ones)")
 

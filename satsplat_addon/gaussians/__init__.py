@@ -1,10 +1,29 @@
-"""3DGS models: the raw INRIA parameters, their activations, and the INRIA ``.ply`` layout."""
+"""3DGS models: the raw INRIA parameters, their activations, and the INRIA ``.ply`` layout.
 
-from .activations import covariances, inverse_sigmoid, normalized_quats, rotation_matrices, scales, sigmoid
-from .model import REST_COUNTS, GaussianModel, sh_degree_of_rest_count
-from .ply import ply_property_names, read_ply, write_ply
+Names are loaded on first use, so the torch-free parts (:class:`GaussianArrays`,
+:func:`read_ply_arrays`, :func:`write_ply`) work where torch is not installed (inside Blender).
+"""
 
-__all__ = [
-    "GaussianModel", "REST_COUNTS", "sh_degree_of_rest_count", "read_ply", "write_ply", "ply_property_names",
-    "sigmoid", "inverse_sigmoid", "scales", "normalized_quats", "rotation_matrices", "covariances",
-]
+from importlib import import_module
+
+_WHERE = {
+    "GaussianArrays": "arrays", "REST_COUNTS": "arrays", "sh_degree_of_rest_count": "arrays",
+    "GaussianModel": "model",
+    "read_ply": "ply", "read_ply_arrays": "ply", "write_ply": "ply", "ply_property_names": "ply",
+    "sigmoid": "activations", "inverse_sigmoid": "activations", "scales": "activations",
+    "normalized_quats": "activations", "rotation_matrices": "activations", "covariances": "activations",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

@@ -24,18 +24,7 @@ import numpy as np
 import torch
 
 from ..errors import SatSplatError
-
-#: Number of higher-order SH coefficients (per channel) for SH degree 0..3.
-REST_COUNTS = {0: 0, 1: 3, 2: 8, 3: 15}
-
-
-def sh_degree_of_rest_count(k: int, path=None) -> int:
-    """SH degree whose (degree+1)^2 - 1 higher coefficients per channel equal ``k``."""
-    for degree, count in REST_COUNTS.items():
-        if count == k:
-            return degree
-    raise SatSplatError(f"{k} higher SH coefficients per channel match no SH degree 0..3 "
-                        f"(expected one of {sorted(REST_COUNTS.values())})", path)
+from .arrays import REST_COUNTS, sh_degree_of_rest_count  # noqa: F401 (re-exported)
 
 
 @dataclass(eq=False)

@@ -23,12 +23,11 @@ import re
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ..errors import SatSplatError
 from ..io.atomic import atomic_path
 from ..io.ply import map_vertices, vertex_data
-from .model import REST_COUNTS, GaussianModel
+from .arrays import REST_COUNTS, GaussianArrays
 
 _BLOCK = 1 << 16  # vertices copied per block
 
@@ -60,8 +59,8 @@ def _rest_names(path: Path, names: set[str]) -> tuple[int, list[str]]:
 MAX_LOG_SCALE = 20.0
 
 
-def read_ply(path: str | os.PathLike, dtype: torch.dtype = torch.float32, device=None) -> GaussianModel:
-    """Read an INRIA-layout 3DGS ``.ply`` into a :class:`GaussianModel` (raw parameters)."""
+def read_ply_arrays(path: str | os.PathLike) -> GaussianArrays:
+    """Read an INRIA-layout 3DGS ``.ply`` into float32 numpy arrays (no torch needed)."""
     path = Path(path)
     vd = vertex_data(path)
     names = set(vd.names)
@@ -103,11 +102,20 @@ def read_ply(path: str | os.PathLike, dtype: torch.dtype = torch.float32, device
                             f"(up to {float(out['log_scales'].max()):.4g}; e^{MAX_LOG_SCALE:g} is already "
                             f"{np.exp(MAX_LOG_SCALE):.1e} world units): they would render the model blank. "
                             "Are the scales stored linear instead of as natural logarithms?", path)
-    model = GaussianModel(
-        means=torch.from_numpy(out["means"]), f_dc=torch.from_numpy(out["f_dc"]),
-        f_rest=torch.from_numpy(f_rest), opacity=torch.from_numpy(out["opacity"][:, 0]),
-        log_scales=torch.from_numpy(out["log_scales"]), quats=torch.from_numpy(out["quats"]),
-    )
+    return GaussianArrays(means=out["means"], f_dc=out["f_dc"], f_rest=f_rest, opacity=out["opacity"][:, 0],
+                          log_scales=out["log_scales"], quats=out["quats"])
+
+
+def read_ply(path: str | os.PathLike, dtype=None, device=None):
+    """Read an INRIA-layout 3DGS ``.ply`` into a :class:`~.model.GaussianModel` (raw parameters;
+    torch tensors of ``dtype``, default float32, on ``device``)."""
+    import torch
+
+    from .model import GaussianModel
+
+    arrays = read_ply_arrays(path)
+    model = GaussianModel(**{k: torch.from_numpy(v) for k, v in arrays.numpy().items()})
+    dtype = torch.float32 if dtype is None else dtype
     return model if (dtype == torch.float32 and device is None) else model.to(device=device, dtype=dtype)
 
 
@@ -119,8 +127,9 @@ def ply_property_names(sh_degree: int) -> list[str]:
                                                    "rot_0", "rot_1", "rot_2", "rot_3"])
 
 
-def write_ply(path: str | os.PathLike, model: GaussianModel) -> Path:
-    """Write ``model`` in INRIA's binary little-endian layout (float32, zero normals), atomically."""
+def write_ply(path: str | os.PathLike, model) -> Path:
+    """Write ``model`` (a ``GaussianModel`` or :class:`GaussianArrays`) in INRIA's binary
+    little-endian layout (float32, zero normals), atomically."""
     path = Path(path)
     if len(model) == 0:
         raise SatSplatError("refusing to write a model with zero Gaussians", path)

@@ -1,6 +1,29 @@
-"""The embedded 3DGS renderer: INRIA's pass, differentiable; compiled (numba) on the CPU, torch anywhere."""
+"""The embedded 3DGS renderer: INRIA's pass, differentiable; compiled (numba) on the CPU, torch anywhere.
 
-from .renderer import BLOCK_SIZE, RenderOutput, render
-from .rig_render import RigRenderResult, model_digest, output_name, render_rig
+Names are loaded on first use: :func:`render_arrays` (and :func:`render_rig` given
+:class:`~satsplat_addon.gaussians.GaussianArrays`) render without torch, on the compiled
+rasterizer, where torch is not installed (inside Blender).
+"""
 
-__all__ = ["render", "RenderOutput", "BLOCK_SIZE", "render_rig", "RigRenderResult", "model_digest", "output_name"]
+from importlib import import_module
+
+_WHERE = {
+    "render": "renderer", "RenderOutput": "renderer", "BLOCK_SIZE": "renderer",
+    "render_rig": "rig_render", "RigRenderResult": "rig_render", "model_digest": "rig_render",
+    "output_name": "rig_render",
+    "render_arrays": "cpu_forward", "ArrayRender": "cpu_forward",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

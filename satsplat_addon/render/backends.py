@@ -36,6 +36,17 @@ def numba_unavailable() -> str | None:
     return _numba_error
 
 
+def numba_installed() -> bool:
+    """Whether numba can be found on sys.path (a look-up, no import: cheap enough for a UI poll;
+    :func:`numba_unavailable` says whether it also loads)."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
+        return False
+
+
 def check_backend(name: str) -> str:
     if name not in BACKENDS:
         raise SatSplatError(f"unknown render backend {name!r}; choose one of {', '.join(BACKENDS)}")

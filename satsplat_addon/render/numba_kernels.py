@@ -31,9 +31,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .constants import ALPHA_MAX, ALPHA_MIN, DILATION, DIVIDE_EPS, FRUSTUM_CLAMP, NEAR, T_MIN, TILE
-from .sh import SH_C0, SH_C1, SH_C2, SH_C3
-from .tiles import CULL_MARGIN_ABS, CULL_MARGIN_REL
+from .constants import (ALPHA_MAX, ALPHA_MIN, CULL_MARGIN_ABS, CULL_MARGIN_REL, DILATION, DIVIDE_EPS,
+                        FRUSTUM_CLAMP, NEAR, SH_C0, SH_C1, SH_C2, SH_C3, T_MIN, TILE)
 
 #: Columns of the per-Gaussian table.
 GD_COLS = 11

@@ -15,10 +15,8 @@ import torch
 from ..cameras import Camera
 from ..gaussians.model import GaussianModel
 from . import numba_kernels as K
-
-#: Pixel block the Gaussians are binned to (a divisor of INRIA's 16-pixel tile: the image does
-#: not depend on it; smaller blocks cull more entries per pixel and cost more pairs).
-BLOCK = 8
+from .cpu_forward import BLOCK, camera_args, pixel_scale
+from .cpu_forward import forward as forward_pass
 
 
 def _np(t: torch.Tensor) -> np.ndarray:
@@ -29,34 +27,17 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(t.numpy())
 
 
-def _camera_args(camera: Camera):
-    return (np.ascontiguousarray(camera.R, dtype=np.float64), np.ascontiguousarray(camera.t, dtype=np.float64),
-            np.ascontiguousarray(camera.center, dtype=np.float64), float(camera.fx), float(camera.fy),
-            float(camera.cx), float(camera.cy), int(camera.width), int(camera.height))
-
-
 def _set_threads() -> None:
     import numba
 
     numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
 
 
-def _forward(inputs, degree, cam_args, scale):
-    means, f_dc, f_rest, opacity, log_scales, quats, offset = inputs
-    W, H = cam_args[-2], cam_args[-1]
-    gd, cull, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
-                                             degree, *cam_args)
-    tile_start, pair_gauss = K.bin_tiles(gd, cull, radii, rect, W, H, BLOCK)
-    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H, BLOCK)
-    return dict(gd=gd, radii=radii, m2d=m2d, tile_start=tile_start, pair_gauss=pair_gauss, acc=acc, T=T,
-                last=last, evaluations=int(evals.sum()))
-
-
 class _NumbaRender(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means, f_dc, f_rest, opacity, log_scales, quats, viewspace, setup):
         inputs = tuple(_np(t) for t in (means, f_dc, f_rest, opacity, log_scales, quats, viewspace))
-        res = _forward(inputs, setup["degree"], setup["cam"], setup["scale"])
+        res = forward_pass(inputs, setup["degree"], setup["cam"], setup["scale"])
         setup["result"] = res
         ctx.setup, ctx.inputs, ctx.res = setup, inputs, res
         ctx.dtypes = [t.dtype for t in (means, f_dc, f_rest, opacity, log_scales, quats, viewspace)]
@@ -86,8 +67,8 @@ def render_numba(model: GaussianModel, camera: Camera, degree: int, viewspace: t
     """(acc (H, W, 4): rgb and depth blended, T (H, W), stats dict with radii, means2d, pairs,
     evaluations), differentiable when the model's tensors require grad."""
     _set_threads()
-    cam_args = _camera_args(camera)
-    scale = np.array([0.5 * camera.width, 0.5 * camera.height])
+    cam_args = camera_args(camera)
+    scale = pixel_scale(camera)
     tensors = (model.means, model.f_dc, model.f_rest, model.opacity, model.log_scales, model.quats)
     needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in tensors)
     if needs_grad:
@@ -96,7 +77,7 @@ def render_numba(model: GaussianModel, camera: Camera, degree: int, viewspace: t
         res = setup["result"]
     else:
         inputs = tuple(_np(t) for t in (*tensors, viewspace))
-        res = _forward(inputs, degree, cam_args, scale)
+        res = forward_pass(inputs, degree, cam_args, scale)
         acc, T = torch.from_numpy(res["acc"]).to(model.dtype), torch.from_numpy(res["T"]).to(model.dtype)
     stats = dict(radii=torch.from_numpy(res["radii"]), means2d=torch.from_numpy(res["m2d"]).to(model.dtype) + 0.5,
                  n_pairs=int(res["pair_gauss"].shape[0]), evaluations=res["evaluations"])

@@ -6,6 +6,10 @@ A is the accumulated opacity ``1 - T_final`` (a soft object mask). Files are wri
 and recorded in the folder's :class:`~satsplat_addon.io.cache.Manifest` under a fingerprint of
 the model (file digest, or a digest of its tensors), the camera (intrinsics, size, pose) and the
 render settings, so a rerun skips every image that is already up to date.
+
+The model is a :class:`~..gaussians.model.GaussianModel` (torch) or a
+:class:`~..gaussians.arrays.GaussianArrays` (numpy), which renders on the compiled CPU
+rasterizer without torch (inside Blender); both give the same files and the same fingerprints.
 """
 
 from __future__ import annotations
@@ -16,15 +20,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
+import numpy as np
 
 from ..cameras import Camera
 from ..errors import SatSplatError
-from ..gaussians.model import GaussianModel
+from ..gaussians.arrays import GaussianArrays
 from ..io.cache import Manifest, fingerprint
 from ..io.images import write_image
 from ..io.progress import ProgressCallback, track
-from .renderer import render
+from .backends import check_backend
 
 #: Bump when the renderer's output changes, so cached images are redone.
 RENDERER_VERSION = "inria-1"
@@ -42,11 +46,12 @@ class RigRenderResult:
         return sorted(self.rendered + self.skipped)
 
 
-def model_digest(model: GaussianModel) -> str:
-    """SHA-256 of the model's parameters (for models that did not come from a file)."""
+def model_digest(model) -> str:
+    """SHA-256 of the model's parameters as float32 (for models that did not come from a file);
+    a ``GaussianModel`` and the ``GaussianArrays`` of the same values give the same digest."""
     h = hashlib.sha256()
-    for name, value in model.tensors().items():
-        a = value.detach().to("cpu", torch.float32).contiguous().numpy()
+    for name, value in model.numpy().items():
+        a = np.ascontiguousarray(value, dtype=np.float32)
         h.update(name.encode())
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
@@ -65,7 +70,7 @@ def _camera_record(cam: Camera) -> dict:
     return {"K": [cam.fx, cam.fy, cam.cx, cam.cy], "size": [cam.width, cam.height], "R": cam.R, "t": cam.t}
 
 
-def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
+def render_rig(model, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
                progress: ProgressCallback | None = None, backend: str = "auto", executor=None,
                block: int = 8, prune: bool = False) -> RigRenderResult:
@@ -84,7 +89,14 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise SatSplatError(f"several cameras would write the same file: {dup[:5]}", out)
-    if device is not None:
+    check_backend(backend)
+    if isinstance(model, GaussianArrays):
+        if device is not None and str(device) != "cpu":
+            raise SatSplatError(f"a numpy model renders on the CPU only, not on {device}")
+        if backend == "torch":
+            raise SatSplatError("the torch backend renders a GaussianModel; this model is numpy arrays "
+                                "(read it with read_ply, or choose the numba backend)")
+    elif device is not None:
         model = model.to(device=device)
     settings = {"background": [float(v) for v in background], "sh_degree": sh_degree, "renderer": RENDERER_VERSION}
     mid = model_id or model_digest(model)
@@ -146,6 +158,16 @@ def _per_block(progress, blocks, total):
 
 
 def _render_one(model, cam, path: Path, background, sh_degree, backend) -> None:
+    if isinstance(model, GaussianArrays):
+        from .cpu_forward import render_arrays
+
+        image = render_arrays(model, cam, background=background, sh_degree=sh_degree)
+        write_image(path, image.rgb, alpha=image.alpha)
+        return
+    import torch
+
+    from .renderer import render
+
     with torch.inference_mode():
         image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend)
     write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())

@@ -20,12 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
-from .constants import ALPHA_MIN, TILE
-
-#: Slack on the cull tests, relative and absolute (on the bound 2 ln(255 o) and on pixel
-#: distances); float rounding in them is orders of magnitude smaller.
-CULL_MARGIN_REL = 1e-3
-CULL_MARGIN_ABS = 1e-2
+from .constants import ALPHA_MIN, CULL_MARGIN_ABS, CULL_MARGIN_REL, TILE
 
 
 @dataclass(frozen=True)
