@@ -138,3 +138,19 @@ def test_experiment_on_ray_is_the_in_process_experiment_byte_for_byte(tmp_path, 
     for r in strip:
         r.pop("timings_s")
     assert strip[0] == strip[1]
+
+
+def test_detection_on_ray_is_the_in_process_detection_byte_for_byte(tmp_path, model, executor):
+    from _tiny_scene import TINY_DETECTOR
+
+    from satsplat_addon.detect import Detector
+    from satsplat_addon.detect.folder import detect_files
+
+    render_rig(model, _cams(7), tmp_path / "renders")
+    images = sorted((tmp_path / "renders").glob("*.png"))
+    det = Detector(TINY_DETECTOR, conf=0.01)
+    local = detect_files(det, images, tmp_path / "local", batch=3)
+    remote = detect_files(det, images, tmp_path / "ray", batch=3, executor=executor)
+    assert (local.detected, remote.detected) == (7, 7)
+    assert _tree(tmp_path / "ray") == _tree(tmp_path / "local") and len(_tree(tmp_path / "local")) == 22
+    assert detect_files(det, images, tmp_path / "ray", batch=3, executor=executor).detected == 0

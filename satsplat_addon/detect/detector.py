@@ -82,6 +82,7 @@ class Detector:
             raise SatSplatError(f"max_det must be at least 1, got {max_det}")
         self.path = Path(model)
         self.conf, self.iou, self.max_det, self.agnostic = float(conf), float(iou), int(max_det), bool(agnostic)
+        self.threads, self.providers = threads, None if providers is None else list(providers)
         self._session = open_session(self.path, threads, providers)
         self.info: ModelInfo = read_model_info(self._session, self.path, imgsz)
         self.rect = bool(rect) and self.info.dynamic_hw  # minimal rectangles need a dynamic input size
@@ -129,6 +130,12 @@ class Detector:
         if self._digest is None:
             self._digest = model_digest(self.path)
         return self._digest
+
+    def spec(self) -> dict:
+        """Keyword arguments that make this detector again (e.g. in a Ray worker): ``Detector(**spec)``."""
+        return {"model": str(self.path), "conf": self.conf, "iou": self.iou, "max_det": self.max_det,
+                "imgsz": tuple(self.input_hw), "agnostic": self.agnostic, "rect": self.rect, "threads": self.threads,
+                "providers": self.providers}
 
     def settings(self) -> dict:
         """Everything besides the model and image that decides the detections (for resume fingerprints)."""

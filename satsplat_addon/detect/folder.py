@@ -66,8 +66,13 @@ def detect_folder(detector: Detector, images_dir: str | os.PathLike, out_dir: st
 
 
 def detect_files(detector: Detector, files, out_dir: str | os.PathLike, batch: int = DEFAULT_BATCH,
-                 draw: bool = True, progress: ProgressCallback | None = None) -> FolderRun:
-    """Run ``detector`` on the image ``files`` (distinct stems); write results under ``out_dir``."""
+                 draw: bool = True, progress: ProgressCallback | None = None, executor=None) -> FolderRun:
+    """Run ``detector`` on the image ``files`` (distinct stems); write results under ``out_dir``.
+
+    ``executor`` (:mod:`..render.executors`; default in process) runs each batch of out-of-date
+    images as one task (on Ray: a worker makes the detector again from :meth:`Detector.spec`
+    and writes the batch's files atomically); the manifest is recorded here in image order, so
+    the folder is the in-process run's, byte for byte."""
     files = [Path(f) for f in files]
     if len({f.stem for f in files}) != len(files):
         raise SatSplatError("two images share a file stem; their outputs would collide", out_dir)
@@ -82,19 +87,37 @@ def detect_files(detector: Detector, files, out_dir: str | os.PathLike, batch: i
         names = _output_names(path.stem, draw)
         if not all(manifest.is_fresh(n, fp) for n in names):
             todo.append((path, fp, names))
-    for start in track(range(0, len(todo), batch), total=-(-len(todo) // batch), desc="detect", callback=progress):
-        chunk = todo[start:start + batch]
-        images = [read_rgb8(p) for p, _, _ in chunk]
-        for (path, fp, names), image, dets in zip(chunk, images, detector.detect_batch(images)):
-            h, w = image.shape[:2]
-            if draw:
-                write_image(out_dir / names[2], draw_detections(image, dets, detector.names))
-            write_yolo(out_dir / names[1], dets, w, h)
-            write_json(out_dir / names[0], result_record(path.name, w, h, detector, dets))
+    blocks = [todo[start:start + batch] for start in range(0, len(todo), batch)]
+    if executor is None or executor.name == "inprocess":
+        done = (_detect_block_with(detector, out_dir, draw, [p for p, _, _ in b]) for b in blocks)
+    else:
+        shared = (detector.spec(), str(out_dir), draw)
+        done = executor.map(_detect_block, shared, [[str(p) for p, _, _ in b] for b in blocks])
+    for block, _ in zip(blocks, track(done, total=len(blocks), desc="detect", callback=progress)):
+        for _, fp, names in block:  # in image order, whichever task finished first
             for n in names:
                 manifest.record(n, fp, save=False)
         manifest.save()
     return FolderRun(len(files), len(todo), len(files) - len(todo), out_dir)
+
+
+def _detect_block_with(detector: Detector, out_dir: Path, draw: bool, paths: list[Path]) -> int:
+    """Detect on ``paths`` (one batch) and write their outputs atomically; how many were done."""
+    images = [read_rgb8(p) for p in paths]
+    for path, image, dets in zip(paths, images, detector.detect_batch(images)):
+        h, w = image.shape[:2]
+        names = _output_names(path.stem, draw)
+        if draw:
+            write_image(out_dir / names[2], draw_detections(image, dets, detector.names))
+        write_yolo(out_dir / names[1], dets, w, h)
+        write_json(out_dir / names[0], result_record(path.name, w, h, detector, dets))
+    return len(paths)
+
+
+def _detect_block(shared, paths) -> int:
+    """One executor task: the detector made from its spec, then :func:`_detect_block_with`."""
+    spec, out_dir, draw = shared
+    return _detect_block_with(Detector(**spec), Path(out_dir), draw, [Path(p) for p in paths])
 
 
 def _output_names(stem: str, draw: bool) -> list[str]:

@@ -128,7 +128,8 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
     """Run the pipeline; ``detector`` runs on the real frames (and TTA), ``render_detector``
     (default: the same) on the renders -- e.g. a low evaluation threshold for the real frames and
     the usual inference threshold for the renders, whose boxes are the ensemble's evidence.
-    ``executor`` (:mod:`..render.executors`, default in process) renders the rigs."""
+    ``executor`` (:mod:`..render.executors`, default in process) renders the rigs and detects
+    on the real frames and the renders."""
     out = Path(out)
     render_detector = detector if render_detector is None else render_detector
     timings: dict[str, float] = {}
@@ -138,7 +139,7 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
     ac = scene_attention(scene)
     log(f"{scene.name}: {len(frames)} of {len(scene.cameras)} frames; attention centre "
         f"{ac.point.round(3).tolist()} (conditioning {ac.rcond:.2f})")
-    real = detect_real(scene, frames, detector, out, progress)
+    real = detect_real(scene, frames, detector, out, progress, executor=executor)
     timings["detect_real"] = time.perf_counter() - t0
     t = time.perf_counter()
     results = real_results(real, settings, lambda: load_images(scene, frames), detector, progress)

@@ -78,9 +78,10 @@ def rig_record(scene: Scene, frames: list[int], cfg: RigConfig) -> dict:
 
 
 def detect_images(detector: Detector, paths: list[Path], out_dir: Path, draw: bool,
-                  progress: ProgressCallback | None = None, batch: int = 64) -> list[Detections]:
-    """Detections of ``paths`` (cached in ``out_dir``), in the order of ``paths``."""
-    detect_files(detector, paths, out_dir, batch=batch, draw=draw, progress=progress)
+                  progress: ProgressCallback | None = None, batch: int = 64, executor=None) -> list[Detections]:
+    """Detections of ``paths`` (cached in ``out_dir``), in the order of ``paths``; ``executor``
+    (default in process) runs the batches."""
+    detect_files(detector, paths, out_dir, batch=batch, draw=draw, progress=progress, executor=executor)
     return read_detections(out_dir, paths)
 
 
@@ -95,22 +96,23 @@ def read_detections(out_dir: Path, paths: list[Path]) -> list[Detections]:
 
 
 def detect_real(scene: Scene, frames: list[int], detector: Detector, out: Path,
-                progress: ProgressCallback | None = None) -> list[Detections]:
+                progress: ProgressCallback | None = None, executor=None) -> list[Detections]:
     paths = [scene.image_path(scene.cameras[i]) for i in frames]
-    return detect_images(detector, paths, out / "real", draw=True, progress=progress)
+    return detect_images(detector, paths, out / "real", draw=True, progress=progress, executor=executor)
 
 
 def render_and_detect(scene: Scene, model, model_id: str, rig: Rig, detector: Detector, rig_out: Path,
                       device=None, progress: ProgressCallback | None = None,
                       executor=None) -> list[list[Detections]]:
-    """Render every rig camera (on ``executor``, default in process) and detect on the renders;
-    returns per real frame its m Detections."""
+    """Render every rig camera and detect on the renders (both on ``executor``, default in
+    process: blocks of cameras, then batches of renders, as tasks); returns per real frame its m
+    Detections."""
     from ..render.rig_render import output_name, render_rig
 
     render_rig(model, rig.cameras, rig_out / "renders", model_id=model_id, device=device, progress=progress,
                executor=executor)
     paths = [rig_out / "renders" / output_name(c) for c in rig.cameras]
-    dets = detect_images(detector, paths, rig_out / "detections", draw=False, progress=progress)
+    dets = detect_images(detector, paths, rig_out / "detections", draw=False, progress=progress, executor=executor)
     return by_frame(dets, rig)
 
 
