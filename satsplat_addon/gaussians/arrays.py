@@ -29,8 +29,35 @@ def sh_degree_of_rest_count(k: int, path=None) -> int:
                         f"(expected one of {sorted(REST_COUNTS.values())})", path)
 
 
+def check_shapes(kind: str, values: dict) -> None:
+    """``SatSplatError`` unless the six parameters (arrays or tensors, by field name) have the
+    shapes of the module docstring for one N; ``kind`` names the type in the message."""
+    means = values["means"]
+    n = means.shape[0] if len(means.shape) == 2 else -1
+    expected = {"means": (n, 3), "f_dc": (n, 3), "opacity": (n,), "log_scales": (n, 3), "quats": (n, 4)}
+    for name, shape in expected.items():
+        got = tuple(values[name].shape)
+        if got != shape or n < 0:
+            raise SatSplatError(f"{kind}.{name} must have shape {shape}, got {got}")
+    r = values["f_rest"]
+    if len(r.shape) != 3 or r.shape[0] != n or r.shape[2] != 3:
+        raise SatSplatError(f"{kind}.f_rest must have shape (N, K, 3), got {tuple(r.shape)}")
+    sh_degree_of_rest_count(r.shape[1])
+
+
+class GaussianFacts:
+    """What both model types (numpy here, torch in :mod:`.model`) say of themselves."""
+
+    def __len__(self) -> int:
+        return int(self.means.shape[0])
+
+    @property
+    def sh_degree(self) -> int:
+        return sh_degree_of_rest_count(self.f_rest.shape[1])
+
+
 @dataclass(eq=False)
-class GaussianArrays:
+class GaussianArrays(GaussianFacts):
     """Raw INRIA 3DGS parameters as numpy arrays: means (N, 3), f_dc (N, 3), f_rest (N, K, 3)
     coefficient-major, opacity (N,) logits, log_scales (N, 3), quats (N, 4) w, x, y, z."""
 
@@ -42,28 +69,14 @@ class GaussianArrays:
     quats: np.ndarray
 
     def __post_init__(self) -> None:
-        n = self.means.shape[0] if getattr(self.means, "ndim", 0) == 2 else -1
-        expected = {"means": (n, 3), "f_dc": (n, 3), "opacity": (n,), "log_scales": (n, 3), "quats": (n, 4)}
-        for name, shape in expected.items():
-            value = getattr(self, name)
+        values = self.numpy()
+        for name, value in values.items():
             if not isinstance(value, np.ndarray):
                 raise SatSplatError(f"GaussianArrays.{name} must be a numpy array, got {type(value).__name__}")
-            if value.shape != shape or n < 0:
-                raise SatSplatError(f"GaussianArrays.{name} must have shape {shape}, got {value.shape}")
-        r = self.f_rest
-        if not isinstance(r, np.ndarray) or r.ndim != 3 or r.shape[0] != n or r.shape[2] != 3:
-            raise SatSplatError(f"GaussianArrays.f_rest must have shape (N, K, 3), got {getattr(r, 'shape', ())}")
-        sh_degree_of_rest_count(r.shape[1])
-        dtypes = {getattr(self, f.name).dtype for f in fields(self)}
+        check_shapes("GaussianArrays", values)
+        dtypes = {v.dtype for v in values.values()}
         if len(dtypes) != 1 or next(iter(dtypes)) not in (np.float32, np.float64):
             raise SatSplatError(f"GaussianArrays must share one dtype, float32 or float64; got {sorted(map(str, dtypes))}")
-
-    def __len__(self) -> int:
-        return int(self.means.shape[0])
-
-    @property
-    def sh_degree(self) -> int:
-        return sh_degree_of_rest_count(self.f_rest.shape[1])
 
     @property
     def dtype(self) -> np.dtype:

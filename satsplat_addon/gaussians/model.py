@@ -24,11 +24,11 @@ import numpy as np
 import torch
 
 from ..errors import SatSplatError
-from .arrays import REST_COUNTS, sh_degree_of_rest_count  # noqa: F401 (re-exported)
+from .arrays import REST_COUNTS, GaussianFacts, check_shapes, sh_degree_of_rest_count  # noqa: F401 (re-exported)
 
 
 @dataclass(eq=False)
-class GaussianModel:
+class GaussianModel(GaussianFacts):
     """Raw INRIA 3DGS parameters (see the module docstring for shapes and activations)."""
 
     means: torch.Tensor
@@ -39,18 +39,10 @@ class GaussianModel:
     quats: torch.Tensor
 
     def __post_init__(self) -> None:
-        n = self.means.shape[0] if self.means.ndim == 2 else -1
-        expected = {"means": (n, 3), "f_dc": (n, 3), "opacity": (n,), "log_scales": (n, 3), "quats": (n, 4)}
-        for name, shape in expected.items():
-            value = getattr(self, name)
+        for name, value in self.tensors().items():
             if not torch.is_tensor(value):
                 raise SatSplatError(f"GaussianModel.{name} must be a torch tensor, got {type(value).__name__}")
-            if tuple(value.shape) != shape or n < 0:
-                raise SatSplatError(f"GaussianModel.{name} must have shape {shape}, got {tuple(value.shape)}")
-        r = self.f_rest
-        if not torch.is_tensor(r) or r.ndim != 3 or r.shape[0] != n or r.shape[2] != 3:
-            raise SatSplatError(f"GaussianModel.f_rest must have shape (N, K, 3), got {tuple(getattr(r, 'shape', ()))}")
-        sh_degree_of_rest_count(r.shape[1])
+        check_shapes("GaussianModel", self.tensors())
         dtypes = {getattr(self, f.name).dtype for f in fields(self)}
         devices = {getattr(self, f.name).device for f in fields(self)}
         if len(dtypes) != 1 or not next(iter(dtypes)).is_floating_point:
@@ -58,14 +50,7 @@ class GaussianModel:
         if len(devices) != 1:
             raise SatSplatError(f"GaussianModel tensors must live on one device, got {sorted(map(str, devices))}")
 
-    # ----------------------------------------------------------------- facts
-    def __len__(self) -> int:
-        return int(self.means.shape[0])
-
-    @property
-    def sh_degree(self) -> int:
-        return sh_degree_of_rest_count(self.f_rest.shape[1])
-
+    # ----------------------------------------------------------------- facts (and GaussianFacts')
     @property
     def device(self) -> torch.device:
         return self.means.device

@@ -5,7 +5,7 @@ Names are loaded on first use: :func:`render_arrays` (and :func:`render_rig` giv
 rasterizer, where torch is not installed (inside Blender).
 """
 
-from importlib import import_module
+from ..lazy_exports import lazy_exports
 
 _WHERE = {
     "render": "renderer", "RenderOutput": "renderer", "BLOCK_SIZE": "renderer",
@@ -15,15 +15,4 @@ _WHERE = {
 }
 
 __all__ = sorted(_WHERE)
-
-
-def __getattr__(name):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(f".{_WHERE[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE)
