@@ -129,3 +129,25 @@ def test_satsplat_render_cuda_request_without_gpu(tmp_path, model, capsys):
     rc = main(["render", "--model", str(ply), "--rig", str(tmp_path / "rig"), "--out", str(tmp_path / "o"),
                "--device", "cuda"])
     assert rc == 2 and "CUDA" in capsys.readouterr().err
+
+
+def test_satsplat_render_several_rigs_each_into_its_folder(tmp_path, model, capsys):
+    ply = write_ply(tmp_path / "m.ply", model)
+    write_transforms_json(tmp_path / "near" / "transforms.json", small_orbit(3))
+    write_transforms_json(tmp_path / "far" / "sparse_src" / "transforms.json",
+                          orbit_cameras(2, radius=14.0, width=64, height=48, f=60.0))
+    far = tmp_path / "far" / "sparse_src"
+    assert main(["render", "--model", str(ply), "--rig", str(tmp_path / "near"), str(far), "--out",
+                 str(tmp_path / "both")]) == 0
+    out = capsys.readouterr().out
+    assert "rendered 3, up to date 0" in out and "rendered 2, up to date 0" in out
+    for rig, name in ((tmp_path / "near", "near"), (far, "sparse_src")):  # each as a one-rig render makes it
+        assert main(["render", "--model", str(ply), "--rig", str(rig), "--out", str(tmp_path / "one" / name)]) == 0
+        one = sorted((tmp_path / "one" / name).iterdir())
+        assert [p.name for p in one] == sorted(p.name for p in (tmp_path / "both" / name).iterdir())
+        assert all(p.read_bytes() == (tmp_path / "both" / name / p.name).read_bytes() for p in one)
+    write_transforms_json(tmp_path / "x" / "near" / "transforms.json", small_orbit(2))
+    rc = main(["render", "--model", str(ply), "--rig", str(tmp_path / "near"), str(tmp_path / "x" / "near"),
+               "--out", str(tmp_path / "dup")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "several rigs are named 'near'" in err and "Traceback" not in err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 import warnings
+from pathlib import Path
 
 from .options import integer
 
@@ -13,9 +14,12 @@ def register(sub) -> None:
     p = sub.add_parser("render", help="render a 3DGS model from every camera of a rig",
                        description="Render an INRIA-layout 3DGS .ply from every camera of a rig folder (what "
                                    "`satsplat rig` writes) or any pose source, to OUT/<camera stem>.png (RGBA: "
-                                   "RGB over the background, A = accumulated opacity). Reruns skip finished images.")
+                                   "RGB over the background, A = accumulated opacity); several rigs go to "
+                                   "OUT/<rig folder name>/. Reruns skip finished images.")
     p.add_argument("--model", required=True, help="3DGS model, INRIA .ply layout (INRIA, gsplat, nerfstudio)")
-    p.add_argument("--rig", required=True, help="rig folder (sparse/0 or transforms.json), or any pose source")
+    p.add_argument("--rig", required=True, nargs="+",
+                   help="rig folder (sparse/0 or transforms.json), or any pose source; several: one after the "
+                        "other, each into OUT/<its folder name>")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"),
                    help="auto: CUDA when torch sees a GPU, else CPU")
@@ -69,7 +73,8 @@ def run(args) -> int:
     model = read_ply(args.model)
     if args.sh_degree is not None and not 0 <= args.sh_degree <= model.sh_degree:
         raise SatSplatError(f"--sh-degree must be in 0..{model.sh_degree} for this model", args.model)
-    poses = load_poses(args.rig)
+    rigs = [load_poses(rig) for rig in args.rig]
+    outs = rig_outputs(args.out, args.rig)
     with warnings.catch_warnings(record=True) as fell_back:  # one plain line when numba falls back to torch
         warnings.simplefilter("always", BackendFallback)
         backend = resolve_backend(args.backend, device)
@@ -80,19 +85,44 @@ def run(args) -> int:
         from ..render.executors import make_executor
 
         executor = make_executor("ray", args.ray_address, args.workers)
-    start = time.perf_counter()
     try:
-        result = render_rig(model, poses.cameras, args.out, background=background, sh_degree=args.sh_degree,
-                            model_id=file_digest(args.model), device=device, backend=backend, executor=executor,
-                            prune=True)
+        for poses, out in zip(rigs, outs):
+            start = time.perf_counter()
+            result = render_rig(model, poses.cameras, out, background=background, sh_degree=args.sh_degree,
+                                model_id=file_digest(args.model), device=device, backend=backend,
+                                executor=executor, prune=True)
+            took = time.perf_counter() - start
+            print(f"{len(model)} Gaussians (SH degree {model.sh_degree}) from {args.model}, "
+                  f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer"
+                  f"{', ' + executor.name + ' executor' if executor is not None else ''})")
+            print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {out} ({took:.1f} s)")
+            if result.removed:
+                print(f"removed {len(result.removed)} renders of cameras no longer in the rig")
     finally:
         if executor is not None:
             executor.close()
-    took = time.perf_counter() - start
-    print(f"{len(model)} Gaussians (SH degree {model.sh_degree}) from {args.model}, "
-          f"{len(poses.cameras)} cameras from {poses.source}, on {device} ({backend} rasterizer"
-          f"{', ' + executor.name + ' executor' if executor is not None else ''})")
-    print(f"rendered {len(result.rendered)}, up to date {len(result.skipped)} -> {args.out} ({took:.1f} s)")
-    if result.removed:
-        print(f"removed {len(result.removed)} renders of cameras no longer in the rig")
     return 0
+
+
+def rig_outputs(out: str, rigs: list[str]) -> list[Path]:
+    """Where each rig renders: OUT for one rig; OUT/<rig folder name> for several (distinct names)."""
+    from ..errors import SatSplatError
+
+    if len(rigs) == 1:
+        return [Path(out)]
+    names = [_rig_name(r) for r in rigs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise SatSplatError(f"several rigs are named {dup[0]!r}: their renders would share OUT/{dup[0]}; "
+                            "render them into separate --out folders")
+    return [Path(out) / n for n in names]
+
+
+def _rig_name(rig: str) -> str:
+    """A rig's folder name: the folder itself, or the scene folder above sparse/0 or a transforms.json."""
+    p = Path(rig).resolve()
+    if p.is_file():
+        p = p.parent
+    if p.name.isdigit() and p.parent.name == "sparse":
+        p = p.parent.parent
+    return p.name
