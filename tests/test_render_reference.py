@@ -157,3 +157,30 @@ def test_empty_view_is_background(backend):
     assert out["radii"][0] == 0
     empty = _render({k: v[:0] for k, v in params.items()}, cam, torch.float32, backend)
     assert np.allclose(empty["rgb"], np.array(BG, np.float32)) and empty["radii"].shape == (0,)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_expected_depth_is_the_alpha_normalised_blended_depth(backend):
+    """``expected_depth`` (what registration through depth back-projects with) is the reference's
+    blended depth over its alpha on both backends, 0 where nothing is hit; for Gaussians all at one
+    view depth it is that depth, whatever their opacities (a weighted mean of equal values)."""
+    rng = np.random.default_rng(9)
+    params, cam = random_scene(rng, degree=1)
+    ref = _ref(params, cam)
+    out = render(GaussianModel.from_numpy(**params, dtype=torch.float64), cam, background=BG, return_depth=True,
+                 backend=backend).expected_depth.numpy()
+    hit = ref["alpha"] > 0
+    assert hit.mean() > 0.3
+    assert np.abs(out[hit] - ref["depth"][hit] / ref["alpha"][hit]).max() <= 1e-9 * ref["depth"].max()
+    # a layer of Gaussians at one depth (identity camera: view depth = z)
+    flat = Camera(60.0, 60.0, 24.0, 20.0, 48, 40)
+    n = 30
+    means = np.stack([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.full(n, 3.0)], 1)
+    layer = dict(means=means, f_dc=rng.normal(0, 1, (n, 3)), f_rest=np.zeros((n, 0, 3)),
+                 opacity=rng.normal(0, 2, n), log_scales=np.log(np.full((n, 3), 0.15)),
+                 quats=np.tile([1.0, 0, 0, 0], (n, 1)))
+    o = render(GaussianModel.from_numpy(**layer, dtype=torch.float64), flat, return_depth=True, backend=backend)
+    d, a = o.expected_depth.numpy(), o.alpha.numpy()
+    assert 0.2 < (a > 0).mean() < 1.0
+    np.testing.assert_allclose(d[a > 0], 3.0, rtol=1e-12)
+    assert np.all(d[a == 0] == 0)

@@ -110,6 +110,23 @@ def test_labels_match_projected_silhouettes(hand_renderer):
     assert labels["half"].visible_px == int((frame.index == r.instances[4].index).sum())
 
 
+def test_mask_only_views_are_labelled_as_the_frames_are(hand_renderer):
+    """label_views (the object-index pass alone, e.g. for rig cameras) gives a frame's labels exactly."""
+    from satsplat_addon.synth.frame_labels import label_views
+
+    design, r = hand_renderer
+    cams = [camera_at((6.0, 0.0, 0.6)), camera_at((0.5, 6.0, 1.0))]
+    rules = LabelRules(0.25, 3)
+    views = label_views(r, cams, rules)
+    for cam, labs in zip(cams, views):
+        frame = r.render(cam, Lighting())
+        assert labs == label_frame(frame, cam, r.instances, r.triangles(), rules)
+        np.testing.assert_array_equal(r.render_mask(cam).index, frame.index)
+    assert [lab.box for lab in views[0]] != [lab.box for lab in views[1]]  # two views, two sets of boxes
+    with pytest.raises(SatSplatError, match="render settings"):
+        r.render_mask(Camera(50, 50, 16, 16, 32, 32, np.eye(3), np.array([0, 0, 6.0]), "small.png"))
+
+
 def test_occluded_below_threshold_is_dropped(hand_renderer):
     design, r = hand_renderer
     cam = camera_at((6.0, 0.0, 0.6))

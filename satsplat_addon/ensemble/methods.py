@@ -1,8 +1,10 @@
 """The ensemble methods behind one interface, a registry by name, and a per-frame driver.
 
-Every method is a callable ``method(real, renders, image=None) -> EnsembleResult`` for one real
-frame (``real``: its detections; ``renders``: one Detections per render; ``image``: the real
-frame's HxWx3 uint8 RGB pixels, needed by TTA only):
+Every method is a callable ``method(real, renders, image=None, geometry=None) -> EnsembleResult``
+for one real frame (``real``: its detections; ``renders``: one Detections per render; ``image``:
+the real frame's HxWx3 uint8 RGB pixels, needed by TTA only; ``geometry``: the real camera and the
+renders' cameras and depth, :class:`.registration.FrameGeometry`, needed by SatSplatYOLO with
+``registration="depth"`` only):
 
 - ``"real"``     the real frame alone (identity);
 - ``"satsplat"`` SatSplatYOLO (:mod:`.satsplat_yolo`, :class:`SatSplatParams`);
@@ -21,6 +23,7 @@ from ..detections import Detections
 from ..errors import SatSplatError
 from ..io.progress import ProgressCallback, track
 from .params import SatSplatParams, TTAParams, WBFParams
+from .registration import FrameGeometry
 from .result import EnsembleResult, passthrough
 from .satsplat_yolo import satsplat_yolo
 from .tta import Detector, tta
@@ -30,15 +33,15 @@ from .wbf import wbf_renders
 class Ensembler(Protocol):
     """One real frame's detections (+ its renders' and, for TTA, its image) -> the ensemble's."""
 
-    def __call__(self, real: Detections, renders: Sequence[Detections], image: np.ndarray | None = None
-                 ) -> EnsembleResult: ...
+    def __call__(self, real: Detections, renders: Sequence[Detections], image: np.ndarray | None = None,
+                 geometry: FrameGeometry | None = None) -> EnsembleResult: ...
 
 
 @dataclass(frozen=True)
 class RealOnly:
     """The baseline 'real frame alone': returns the real detections unchanged."""
 
-    def __call__(self, real, renders=(), image=None) -> EnsembleResult:
+    def __call__(self, real, renders=(), image=None, geometry=None) -> EnsembleResult:
         return passthrough(real, info={"method": "real"})
 
 
@@ -48,8 +51,8 @@ class SatSplatYOLO:
 
     params: SatSplatParams = field(default_factory=SatSplatParams)
 
-    def __call__(self, real, renders, image=None) -> EnsembleResult:
-        return satsplat_yolo(real, renders, self.params)
+    def __call__(self, real, renders, image=None, geometry=None) -> EnsembleResult:
+        return satsplat_yolo(real, renders, self.params, geometry=geometry)
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,7 @@ class WBF:
 
     params: WBFParams = field(default_factory=WBFParams)
 
-    def __call__(self, real, renders, image=None) -> EnsembleResult:
+    def __call__(self, real, renders, image=None, geometry=None) -> EnsembleResult:
         return wbf_renders(real, renders, self.params)
 
 
@@ -69,7 +72,7 @@ class TTA:
     detect: Detector
     params: TTAParams = field(default_factory=TTAParams)
 
-    def __call__(self, real, renders=(), image=None) -> EnsembleResult:
+    def __call__(self, real, renders=(), image=None, geometry=None) -> EnsembleResult:
         if image is None:
             raise SatSplatError("the TTA baseline needs the real frame's image")
         return tta(image, self.detect, self.params, real)
@@ -95,10 +98,13 @@ def make_ensembler(method: str, params=None, detect: Detector | None = None) -> 
 
 
 def ensemble_frames(real_per_frame: Sequence[Detections],
-                    renders_per_frame: Sequence[Sequence[Detections]] | None = None, params=None, method: str = "satsplat", images: Sequence[np.ndarray] | None = None,
-                    detect: Detector | None = None, progress: ProgressCallback | None = None) -> list[EnsembleResult]:
+                    renders_per_frame: Sequence[Sequence[Detections]] | None = None, params=None,
+                    method: str = "satsplat", images: Sequence[np.ndarray] | None = None,
+                    detect: Detector | None = None, progress: ProgressCallback | None = None,
+                    geometry: Sequence[FrameGeometry | None] | None = None) -> list[EnsembleResult]:
     """Run one method on every frame; ``renders_per_frame[i]`` are frame i's render detections,
-    ``images[i]`` its image (TTA only). Returns one :class:`EnsembleResult` per frame."""
+    ``images[i]`` its image (TTA only), ``geometry[i]`` its cameras and render depth
+    (``registration="depth"`` only). Returns one :class:`EnsembleResult` per frame."""
     n = len(real_per_frame)
     renders = [()] * n if renders_per_frame is None else list(renders_per_frame)
     if len(renders) != n:
@@ -107,9 +113,12 @@ def ensemble_frames(real_per_frame: Sequence[Detections],
         raise SatSplatError(f"method {method!r} needs the render detections of every frame")
     if images is not None and len(images) != n:
         raise SatSplatError(f"{n} real frames but {len(images)} images")
+    if geometry is not None and len(geometry) != n:
+        raise SatSplatError(f"{n} real frames but the geometry of {len(geometry)}")
     if method == "tta" and images is None:
         raise SatSplatError("the TTA baseline needs the real frames' images")
     ens = make_ensembler(method, params, detect)
     imgs = [None] * n if images is None else list(images)
-    return [ens(real_per_frame[i], renders[i], imgs[i])
+    geo = [None] * n if geometry is None else list(geometry)
+    return [ens(real_per_frame[i], renders[i], imgs[i], geo[i])
             for i in track(range(n), total=n, desc=f"ensemble ({method})", callback=progress)]

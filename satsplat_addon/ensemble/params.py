@@ -17,6 +17,7 @@ import numpy as np
 
 from ..detections import CLASS_ID
 from ..errors import SatSplatError
+from .registration import EXTENTS
 
 BODY = CLASS_ID["body"]
 
@@ -65,7 +66,27 @@ def _classes(obj, name: str) -> None:
 
 @dataclass(frozen=True)
 class SatSplatParams:
-    """Thresholds and choices of the SatSplatYOLO ensemble (steps 1-5 of issue 7)."""
+    """Thresholds and choices of the SatSplatYOLO ensemble (steps 1-5 of issue 7, and the
+    registration through depth of issue 12)."""
+
+    # -- step 0: registration of the render boxes into the real frame -------------------------
+    registration: str = "offset"
+    """'offset': render boxes stay in their render's pixel frame and step 4 moves the groups by one
+    2D shift per frame (the paper). 'depth': every render box is first mapped into the real frame
+    through its render's depth (:mod:`.registration`; needs each frame's geometry: the real camera,
+    each render's camera and depth map); step 4 then has nothing left to correct, except for boxes
+    on pixels without depth, which fall back to the 2D offset 'offset' would apply."""
+    depth_min_alpha: float = 0.5
+    """'depth': a render pixel has depth where its accumulated alpha is at least this."""
+    depth_extent: str = "points"
+    """'depth': the mapped box is the box of the part's projected pixels ('points') or the render box
+    moved with the part's centroid and scaled by the two cameras' depth ratio ('centre')."""
+    depth_quantile: float = 0.25
+    """'depth': the part's depth is this alpha-weighted quantile of the box's covered depths (low: the
+    part is in front of what shows behind it inside its box)."""
+    depth_band: float = 0.5
+    """'depth': only pixels within this many box sizes (the box's longer side at the part's depth) of
+    the part's depth are the part's."""
 
     # -- step 1: grouping of the render detections -------------------------------------------
     group_iou: float = 0.5
@@ -144,7 +165,12 @@ class SatSplatParams:
 
     def __post_init__(self) -> None:
         _check_unit(self, ("group_iou", "min_purity", "merge_iou", "anchor_min_conf", "anchor_iou", "fuse_iou",
-                           "add_min_purity", "min_active_renders"))
+                           "add_min_purity", "min_active_renders", "depth_min_alpha", "depth_quantile"))
+        _check_unit(self, ("depth_band",), upper=float("inf"))
+        _check_choice(self, "registration", ("offset", "depth"))
+        _check_choice(self, "depth_extent", EXTENTS)
+        if self.depth_min_alpha <= 0:
+            raise SatSplatError("SatSplatParams.depth_min_alpha must be above 0 (alpha 0 is no depth at all)")
         _check_unit(self, ("keep_real_above", "add_suppress_iou", "unsupported_scale", "added_score_scale"),
                     upper=float("inf"))
         _check_count(self, ("min_members", "add_min_members"))

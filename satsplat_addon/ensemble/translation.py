@@ -30,7 +30,8 @@ from .voting import GroupSet
 @dataclass(frozen=True)
 class Offset:
     """The estimated render-to-real shift ``(dx, dy)`` in pixels, and how it was found
-    (``source``: 'anchor', 'all', 'none' (no pair) or 'off' (correction disabled))."""
+    (``source``: 'anchor', 'all', 'none' (no pair), 'off' (correction disabled) or 'registered' (the
+    boxes were mapped into the real frame through depth: nothing to correct))."""
 
     dx: float
     dy: float

@@ -3,7 +3,9 @@
 A renderer holds one target (a procedural spacecraft or an imported CAD model) built in its
 own Blender scene. ``instances`` lists every object index it assigned (one per part; a CAD
 instance may span several objects); ``triangles`` gives each instance's world-space mesh for
-the unoccluded silhouettes; ``render`` returns the frame's image and its exact passes.
+the unoccluded silhouettes; ``render`` returns the frame's image and its exact passes;
+``render_mask`` the passes alone (the labels of any other view of the target, e.g. a rig
+camera's).
 """
 
 from __future__ import annotations
@@ -35,6 +37,14 @@ class FrameRender:
     position: np.ndarray   # (H, W, 3) float32 world position through each pixel centre (valid where index > 0)
 
 
+@dataclass(frozen=True, eq=False)
+class MaskRender:
+    """The exact passes of a view without its image (``render_mask``): enough for its labels."""
+
+    index: np.ndarray      # (H, W) int32 object index through each pixel centre, 0 = background
+    position: np.ndarray   # (H, W, 3) float32 world position through each pixel centre (valid where index > 0)
+
+
 class SceneRenderer(Protocol):
     instances: tuple[Instance, ...]
 
@@ -46,6 +56,9 @@ class SceneRenderer(Protocol):
 
     def render(self, camera: Camera, lighting: Lighting, motion_to: Camera | None = None) -> FrameRender:
         """Render one frame; ``motion_to`` is where the camera is at the end of the exposure (motion blur)."""
+
+    def render_mask(self, camera: Camera) -> MaskRender:
+        """Only the exact passes of a view (labels of novel views; optional for a scene builder)."""
 
     def close(self) -> None:
         """Remove the renderer's Blender scene and data."""

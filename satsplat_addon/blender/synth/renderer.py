@@ -24,7 +24,7 @@ from ...io.images import read_image
 from ...synth.cad_labels import load_label_map
 from ...synth.design import SpacecraftDesign
 from ...synth.lighting import Lighting
-from ...synth.render_api import FrameRender
+from ...synth.render_api import FrameRender, MaskRender
 from ...synth.render_settings import RenderSettings
 from ...synth.scene_spec import TargetSpec
 from ..camera_sync import apply_camera
@@ -152,11 +152,24 @@ class BlenderSceneRenderer:
         cycles.set_beauty(self.scene, self.settings)
         self._render(write_still=True)
         rgb = np.round(read_image(beauty) * 255.0).astype(np.uint8)
+        index, position = self._mask_passes()
+        return FrameRender(rgb, index, position)
+
+    def _mask_passes(self) -> tuple[np.ndarray, np.ndarray]:
         cycles.set_mask(self.scene)
         self._render(write_still=False)
         index = passes.read_exr(passes.pass_path(self._tmp, "IndexOB"))[..., 0]
         position = passes.read_exr(passes.pass_path(self._tmp, "Position"))[..., :3]
-        return FrameRender(rgb, np.rint(index).astype(np.int32), position.astype(np.float32))
+        return np.rint(index).astype(np.int32), position.astype(np.float32)
+
+    def render_mask(self, camera: Camera) -> MaskRender:
+        """Only the exact passes of ``camera``'s view (object index, world position), no beauty render:
+        what the labels need (lighting does not enter), at a fraction of a frame's cost."""
+        if (camera.width, camera.height) != (self.settings.width, self.settings.height):
+            raise SatSplatError(f"camera {camera.name!r} is {camera.width}x{camera.height}, the render settings "
+                                f"{self.settings.width}x{self.settings.height}")
+        self._place_camera(camera, None)
+        return MaskRender(*self._mask_passes())
 
     # ------------------------------------------------------------------ cleanup
     def close(self) -> None:
