@@ -1,11 +1,16 @@
 """Step 5: fuse the (translation-corrected) render groups with the real frame's detections.
 
 Groups and real detections are paired one-to-one, best IoU first, when IoU >= ``fuse_iou``
-(class-agnostic unless ``fuse_class_aware``). Then:
+(class-agnostic unless ``fuse_class_aware``; pairs of different classes are also refused where
+either class is in ``fuse_class_aware_classes``, or the real one in ``untouched_real_classes``).
+Only real detections with confidence >= ``fuse_min_conf`` are paired; the others pass through
+unchanged (``kept_unfused``). Then:
 
 - a pair becomes one box: score ``max(conf, purity)``, box ``(conf * real + purity * group) /
   (conf + purity)`` (``box_fusion="weighted"``) or the real box (``"real"``), class the group's
   (``relabel``) or the real one;
+- a real detection of an ``untouched_real_classes`` class leaves unchanged, paired (``confirmed``:
+  its group is used up) or not (``untouched``);
 - a real detection with no group is removed (the paper), unless its confidence is at least
   ``keep_real_above`` (kept as is) or ``unsupported_scale > 0`` (kept at ``score * scale``);
 - a group with no real detection is added (a recovered false negative) when it has at least
@@ -41,16 +46,39 @@ class Fused:
     removed_real: tuple
 
 
+def pairable(group_classes: np.ndarray, real: Detections, p: SatSplatParams) -> np.ndarray:
+    """(G, R) which (group, real detection) pairs may fuse (before the IoU test)."""
+    same = np.asarray(group_classes)[:, None] == real.classes[None, :]
+    ok = same.copy() if p.fuse_class_aware else np.ones(same.shape, bool)
+    if p.fuse_class_aware_classes:
+        listed = np.isin(group_classes, p.fuse_class_aware_classes)[:, None] | \
+            np.isin(real.classes, p.fuse_class_aware_classes)[None, :]
+        ok &= same | ~listed
+    ok &= same | ~np.isin(real.classes, p.untouched_real_classes)[None, :]
+    ok &= (real.scores >= p.fuse_min_conf)[None, :]
+    return ok
+
+
 def fuse(real: Detections, gs: GroupSet, p: SatSplatParams) -> Fused:
     """Step 5 (see the module docstring)."""
     iou = box_iou(gs.boxes, real.boxes)
-    allowed = (gs.classes[:, None] == real.classes[None, :]) if p.fuse_class_aware else None
-    pairs = greedy_match(iou, p.fuse_iou, allowed)
+    untouched = np.isin(real.classes, p.untouched_real_classes)
+    pairs = greedy_match(iou, p.fuse_iou, pairable(gs.classes, real, p))
     boxes, classes, scores, origin, ri, gi = [], [], [], [], [], []
     fate = ["unmatched"] * len(gs)
     matched_real = np.zeros(len(real), bool)
     for g, r in pairs:
         conf, pur = float(real.scores[r]), float(gs.purity[g])
+        if untouched[r]:
+            boxes.append(real.boxes[r])
+            classes.append(int(real.classes[r]))
+            scores.append(conf)
+            origin.append("confirmed")
+            ri.append(r)
+            gi.append(g)
+            fate[g] = "fused"
+            matched_real[r] = True
+            continue
         if p.box_fusion == "weighted" and conf + pur > 0:
             box = (conf * real.boxes[r] + pur * gs.boxes[g]) / (conf + pur)
         else:
@@ -66,7 +94,11 @@ def fuse(real: Detections, gs: GroupSet, p: SatSplatParams) -> Fused:
     removed = []
     for r in np.flatnonzero(~matched_real):
         conf = float(real.scores[r])
-        if conf >= p.keep_real_above:
+        if untouched[r]:
+            kind, score = "untouched", conf
+        elif conf < p.fuse_min_conf:
+            kind, score = "kept_unfused", conf
+        elif conf >= p.keep_real_above:
             kind, score = "kept_confident", conf
         elif p.unsupported_scale > 0:
             kind, score = "kept_downweighted", conf * p.unsupported_scale

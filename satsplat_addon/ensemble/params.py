@@ -17,6 +17,7 @@ import numpy as np
 
 from ..detections import CLASS_ID
 from ..errors import SatSplatError
+from .grouping import LINKAGES
 from .registration import EXTENTS
 
 BODY = CLASS_ID["body"]
@@ -56,8 +57,10 @@ def _check_bool(obj, names: tuple[str, ...]) -> None:
 def _classes(obj, name: str) -> None:
     v = getattr(obj, name)
     try:
+        if isinstance(v, (str, bytes)) or any(isinstance(c, (str, bytes, float)) for c in v):
+            raise TypeError
         ids = tuple(int(c) for c in v)
-    except TypeError:
+    except (TypeError, ValueError):
         raise SatSplatError(f"{type(obj).__name__}.{name} must be a tuple of class ids, got {v!r}") from None
     if any(c < 0 for c in ids):
         raise SatSplatError(f"{type(obj).__name__}.{name} has a negative class id: {v!r}")
@@ -93,10 +96,18 @@ class SatSplatParams:
     """Two render boxes may share a group when their IoU is at least this (class-agnostic)."""
     linkage: str = "complete"
     """'complete': every pair of members overlaps by ``group_iou`` (the literal 'mutual IoU');
+    'average': a box joins when its mean IoU with the members is at least ``group_iou``;
     'seed': every member overlaps the group's seed (highest-scoring box) by ``group_iou``."""
     one_box_per_render: bool = True
     """A render contributes at most one box to a group (its best-overlapping one), so a group's
     size counts renders that agree, not duplicate boxes of one render."""
+    real_seeds: bool = False
+    """Seed the first groups with the real frame's boxes (confidence >= ``real_seed_min_conf``, best
+    first): render boxes join a real box's group by the linkage rule, the real box counting as a
+    member (no vote, not in the group's box), so render boxes of a small part that scatter around it
+    without overlapping one another are still gathered. The rest are grouped as usual."""
+    real_seed_min_conf: float = 0.25
+    """Real detections that seed groups (``real_seeds``) need at least this confidence."""
 
     # -- step 2: support, majority class, purity ---------------------------------------------
     min_members: int = 2
@@ -136,6 +147,19 @@ class SatSplatParams:
     fuse_class_aware: bool = False
     """Only pair groups and real detections of the same class (False: any class; the fused box
     takes the group's class, as the issue says)."""
+    fuse_class_aware_classes: tuple = ()
+    """Class-aware only where these classes are involved: a group and a real detection of different
+    classes pair only when neither class is listed (e.g. antenna and thruster: a small part's real
+    box is never relabelled or moved by another class's group, nor does its group take another
+    class's real box). Empty: as ``fuse_class_aware`` says."""
+    fuse_min_conf: float = 0.0
+    """Only real detections with at least this confidence take part in the fusion; the others are
+    passed through as they are (origin 'kept_unfused'): a low-confidence real box can neither take
+    a group from a confident one nor be lifted to the group's purity."""
+    untouched_real_classes: tuple = ()
+    """Real detections of these classes leave the fusion as they came (box, class and score), with
+    or without a group; a group pairs with one only when of the same class, and is then used up
+    (origin 'confirmed'). (BODY,): 'body predictions are not changed', in the fusion too."""
     relabel: bool = True
     """A fused box takes the group's class (True, the paper) or keeps the real one."""
     box_fusion: str = "weighted"
@@ -165,7 +189,8 @@ class SatSplatParams:
 
     def __post_init__(self) -> None:
         _check_unit(self, ("group_iou", "min_purity", "merge_iou", "anchor_min_conf", "anchor_iou", "fuse_iou",
-                           "add_min_purity", "min_active_renders", "depth_min_alpha", "depth_quantile"))
+                           "add_min_purity", "min_active_renders", "depth_min_alpha", "depth_quantile",
+                           "real_seed_min_conf", "fuse_min_conf"))
         _check_unit(self, ("depth_band",), upper=float("inf"))
         _check_choice(self, "registration", ("offset", "depth"))
         _check_choice(self, "depth_extent", EXTENTS)
@@ -174,14 +199,16 @@ class SatSplatParams:
         _check_unit(self, ("keep_real_above", "add_suppress_iou", "unsupported_scale", "added_score_scale"),
                     upper=float("inf"))
         _check_count(self, ("min_members", "add_min_members"))
-        _check_bool(self, ("one_box_per_render", "translation", "fuse_class_aware", "relabel"))
-        _check_choice(self, "linkage", ("complete", "seed"))
+        _check_bool(self, ("one_box_per_render", "translation", "fuse_class_aware", "relabel", "real_seeds"))
+        _check_choice(self, "linkage", LINKAGES)
         _check_choice(self, "purity_denominator", ("renders", "members"))
         _check_choice(self, "offset_estimator", ("median", "mean"))
         _check_choice(self, "offset_fallback", ("all", "none"))
         _check_choice(self, "box_fusion", ("weighted", "real"))
         _classes(self, "anchor_classes")
         _classes(self, "untranslated_classes")
+        _classes(self, "fuse_class_aware_classes")
+        _classes(self, "untouched_real_classes")
 
     @classmethod
     def paper(cls, **overrides) -> "SatSplatParams":

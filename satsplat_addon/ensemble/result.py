@@ -8,6 +8,9 @@
 - ``"added"``: a render group with no real detection (a recovered false negative);
 - ``"kept_confident"``: a real detection without a group kept by ``keep_real_above``;
 - ``"kept_downweighted"``: a real detection without a group kept at ``score * unsupported_scale``;
+- ``"kept_unfused"``: a real detection below ``fuse_min_conf``, passed through unchanged;
+- ``"confirmed"`` / ``"untouched"``: a real detection of an ``untouched_real_classes`` class, passed
+  through unchanged with a group of its class (used up) or without one;
 - ``"wbf"``: a weighted-boxes-fusion cluster; ``"tta"``: a box that survived the TTA NMS.
 """
 

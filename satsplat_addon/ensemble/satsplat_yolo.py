@@ -37,7 +37,8 @@ from .voting import filter_groups, merge_groups, summarise_groups
 #: Parameters read by step 0 (a change re-registers the render boxes).
 REGISTRATION_FIELDS = ("registration", "depth_min_alpha", "depth_extent", "depth_quantile", "depth_band")
 #: Parameters read by steps 1 and the vote of step 2 (a change re-groups).
-GROUP_FIELDS = ("group_iou", "linkage", "one_box_per_render", "purity_denominator")
+GROUP_FIELDS = ("group_iou", "linkage", "one_box_per_render", "real_seeds", "real_seed_min_conf",
+                "purity_denominator")
 #: Parameters read by the filter of step 2 and by step 3 (a change re-filters and re-merges).
 VOTE_FIELDS = ("min_members", "min_purity", "merge_iou")
 #: Parameters read by step 4 (a change re-estimates the offset).
@@ -101,12 +102,20 @@ def _registered(frame: PreparedFrame, p: SatSplatParams) -> tuple[tuple, RenderP
     return key, pool, record
 
 
+def _seeds(real: Detections, p: SatSplatParams) -> np.ndarray | None:
+    """The real boxes that seed groups (``real_seeds``), best first (ties: input order)."""
+    if not p.real_seeds:
+        return None
+    keep = np.flatnonzero(real.scores >= p.real_seed_min_conf)
+    return real.boxes[keep[np.argsort(-real.scores[keep], kind="stable")]]
+
+
 def _stages(frame: PreparedFrame, p: SatSplatParams):
     """Steps 0-4, each taken from the frame's cache when its parameters were seen before."""
     k0, pool, _ = _registered(frame, p)
     k1 = ("groups",) + k0 + tuple(getattr(p, f) for f in GROUP_FIELDS)
     if k1 not in frame.cache:
-        groups = group_renders(pool, p.group_iou, p.linkage, p.one_box_per_render)
+        groups = group_renders(pool, p.group_iou, p.linkage, p.one_box_per_render, _seeds(frame.real, p))
         frame.cache[k1] = summarise_groups(pool, groups, p.purity_denominator)
     k2 = ("voted",) + k1[1:] + tuple(getattr(p, f) for f in VOTE_FIELDS)
     if k2 not in frame.cache:

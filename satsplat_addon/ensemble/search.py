@@ -7,6 +7,14 @@ on the test frames. No test number is ever used to choose.
 The four SatSplatYOLO thresholds searched by default (:data:`DEFAULT_GRID`, 5 x 4 x 5 x 5 = 500
 combinations): ``group_iou`` (step 1), ``min_purity`` (step 2), ``merge_iou`` (step 3) and
 ``fuse_iou`` (step 5). Any other fields of the method's params dataclass may be put in a grid.
+Frames that come with their geometry (``geometry=``: the cameras and render depth) add the
+registration choice, offset or depth (:data:`REGISTRATION_AXIS`), to the default grid.
+
+:func:`staged_search` searches the rest of the options too (:data:`OPTION_AXES`: linkage,
+real-seeded groups, purity denominator, fusion confidence, class-aware classes, untouched
+classes; :data:`DEPTH_AXES` when depth registration was chosen), one axis at a time after the
+grid, each on the validation frames only (a full product would be 500 x 2^k combinations): an
+axis's value is kept when it beats the validation score so far.
 
 Splits: :func:`split_frames` deals contiguous blocks of frames (neighbouring orbit frames are
 nearly the same picture, so single-frame splitting would leak) to validation and test with a
@@ -27,6 +35,7 @@ import numpy as np
 from ..detections import Detections
 from ..errors import SatSplatError
 from ..io.progress import ProgressCallback, track
+from ..detections import CLASS_ID
 from .methods import PARAMS_TYPE, make_ensembler
 from .params import field_names
 from .satsplat_yolo import prepare, run_prepared
@@ -39,6 +48,33 @@ DEFAULT_GRID: dict[str, tuple] = {
     "merge_iou": (0.4, 0.5, 0.6, 0.7, 0.8),
     "fuse_iou": (0.3, 0.4, 0.5, 0.6, 0.7),
 }
+
+#: Registration of the render boxes (issue 12), added to the default grid when there is geometry.
+REGISTRATION_AXIS: dict[str, tuple] = {"registration": ("offset", "depth")}
+
+_SMALL = (CLASS_ID["antenna"], CLASS_ID["thruster"])
+
+#: The grouping and fusion options (issue 12), searched one at a time after the grid (:func:`staged_search`).
+OPTION_AXES: dict[str, tuple] = {
+    "linkage": ("complete", "average", "seed"),
+    "real_seeds": (False, True),
+    "purity_denominator": ("renders", "members"),
+    "fuse_min_conf": (0.0, 0.1, 0.25),
+    "fuse_class_aware_classes": ((), _SMALL),
+    "untouched_real_classes": ((), (CLASS_ID["body"],)),
+}
+
+#: The depth mapping's options, searched after :data:`OPTION_AXES` when registration 'depth' was chosen.
+DEPTH_AXES: dict[str, tuple] = {
+    "depth_extent": ("points", "centre"),
+    "depth_quantile": (0.1, 0.25, 0.5),
+    "depth_band": (0.5, 1.0),
+}
+
+
+def default_grid(geometry: bool = False) -> dict[str, tuple]:
+    """:data:`DEFAULT_GRID`, with :data:`REGISTRATION_AXIS` when the frames have their geometry."""
+    return {**DEFAULT_GRID, **REGISTRATION_AXIS} if geometry else dict(DEFAULT_GRID)
 
 
 @dataclass(frozen=True)
@@ -139,47 +175,106 @@ def _combos(grid: Mapping[str, Sequence], params_type) -> list[dict]:
     return [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
 
 
+class _Evaluator:
+    """Runs one method's parameters on chosen frames (SatSplatYOLO: each frame prepared once, so its
+    steps 0-4 are cached across every combination tried)."""
+
+    def __init__(self, method, real_per_frame, renders_per_frame, gt_per_frame, split, geometry, base):
+        n = len(real_per_frame)
+        if not (len(renders_per_frame) == len(gt_per_frame) == n):
+            raise SatSplatError(f"{n} real frames, {len(renders_per_frame)} render sets, {len(gt_per_frame)} ground truths")
+        if geometry is not None and len(geometry) != n:
+            raise SatSplatError(f"{n} real frames but the geometry of {len(geometry)}")
+        if max(split.val + split.test) >= n:
+            raise SatSplatError(f"the split names frame {max(split.val + split.test)} but there are {n} frames")
+        if method not in ("satsplat", "wbf"):
+            raise SatSplatError(f"grid search supports 'satsplat' and 'wbf', not {method!r}")
+        self.method, self.params_type = method, PARAMS_TYPE[method]
+        self.base = self.params_type() if base is None else base
+        if not isinstance(self.base, self.params_type):
+            raise SatSplatError(f"base params for {method!r} must be {self.params_type.__name__}")
+        self.real, self.renders, self.gts = real_per_frame, renders_per_frame, gt_per_frame
+        self.geometry = [None] * n if geometry is None else list(geometry)
+        self.val, self.test = list(split.val), list(split.test)
+        self.prepared = ({i: prepare(self.real[i], self.renders[i], self.geometry[i]) for i in self.val + self.test}
+                         if method == "satsplat" else {})
+
+    def run(self, p, idx: list[int]) -> list[Detections]:
+        if self.method == "satsplat":
+            return [run_prepared(self.prepared[i], p, trace=False).detections for i in idx]
+        ens = make_ensembler(self.method, p)
+        return [ens(self.real[i], self.renders[i]).detections for i in idx]
+
+    def val_scores(self, combos: list[dict], base, score_fn: ScoreFn, progress, desc: str) -> list[float]:
+        gt_val = [self.gts[i] for i in self.val]
+        return [float(score_fn(self.run(replace(base, **c), self.val), gt_val))
+                for c in track(combos, total=len(combos), desc=desc, callback=progress)]
+
+    def result(self, chosen, best: dict, val_score: float, table: list, split: Split, score_fn: ScoreFn):
+        """The one look at the test frames: the chosen parameters and the real frames alone."""
+        gt_val, gt_test = [self.gts[i] for i in self.val], [self.gts[i] for i in self.test]
+        return SearchResult(self.method, chosen, best, val_score, float(score_fn(self.run(chosen, self.test), gt_test)),
+                            float(score_fn([self.real[i] for i in self.val], gt_val)),
+                            float(score_fn([self.real[i] for i in self.test], gt_test)), table, split)
+
+
+def _best(scores: list[float]) -> int:
+    """Index of the best finite score (ties: the first); -1 when none is finite."""
+    best_k, best_s = -1, -np.inf
+    for k, s in enumerate(scores):
+        if np.isfinite(s) and s > best_s:
+            best_k, best_s = k, s
+    return best_k
+
+
 def grid_search(real_per_frame: Sequence[Detections], renders_per_frame: Sequence[Sequence[Detections]],
                 gt_per_frame: Sequence[Detections], score_fn: ScoreFn, split: Split,
                 grid: Mapping[str, Sequence] | None = None, base=None, method: str = "satsplat",
-                progress: ProgressCallback | None = None) -> SearchResult:
-    """Tune ``grid`` (default :data:`DEFAULT_GRID`) over ``base`` params on ``split.val``; report the
-    chosen combination and the real frame alone on ``split.test``. Methods: 'satsplat' (steps 1-3
-    cached per frame, so a 500-combination grid re-groups once per grouping value) or 'wbf'."""
-    n = len(real_per_frame)
-    if not (len(renders_per_frame) == len(gt_per_frame) == n):
-        raise SatSplatError(f"{n} real frames, {len(renders_per_frame)} render sets, {len(gt_per_frame)} ground truths")
-    if max(split.val + split.test) >= n:
-        raise SatSplatError(f"the split names frame {max(split.val + split.test)} but there are {n} frames")
-    if method not in ("satsplat", "wbf"):
-        raise SatSplatError(f"grid search supports 'satsplat' and 'wbf', not {method!r}")
-    params_type = PARAMS_TYPE[method]
-    base = params_type() if base is None else base
-    if not isinstance(base, params_type):
-        raise SatSplatError(f"base params for {method!r} must be {params_type.__name__}")
-    grid = DEFAULT_GRID if grid is None else grid
-    combos = _combos(grid, params_type)
-    val, test = list(split.val), list(split.test)
-    gt_val, gt_test = [gt_per_frame[i] for i in val], [gt_per_frame[i] for i in test]
-
-    prepared = {i: prepare(real_per_frame[i], renders_per_frame[i]) for i in val + test} if method == "satsplat" else {}
-
-    def run(p, idx: list[int]) -> list[Detections]:
-        if method == "satsplat":
-            return [run_prepared(prepared[i], p, trace=False).detections for i in idx]
-        ens = make_ensembler(method, p)
-        return [ens(real_per_frame[i], renders_per_frame[i]).detections for i in idx]
-
-    table, best_k, best_s = [], -1, -np.inf
-    for k, combo in enumerate(track(combos, total=len(combos), desc=f"grid search ({method})", callback=progress)):
-        s = float(score_fn(run(replace(base, **combo), val), gt_val))
-        table.append({**combo, "val_score": s})
-        if np.isfinite(s) and s > best_s:
-            best_k, best_s = k, s
+                progress: ProgressCallback | None = None, geometry: Sequence | None = None) -> SearchResult:
+    """Tune ``grid`` (default :func:`default_grid`: :data:`DEFAULT_GRID`, plus the registration
+    choice when ``geometry`` is given) over ``base`` params on ``split.val``; report the chosen
+    combination and the real frame alone on ``split.test``. Methods: 'satsplat' (steps 0-4 cached
+    per frame, so a 500-combination grid re-groups once per grouping value) or 'wbf'.
+    ``geometry[i]``: frame i's :class:`.registration.FrameGeometry` (``registration="depth"``)."""
+    ev = _Evaluator(method, real_per_frame, renders_per_frame, gt_per_frame, split, geometry, base)
+    grid = default_grid(geometry is not None) if grid is None else grid
+    combos = _combos(grid, ev.params_type)
+    scores = ev.val_scores(combos, ev.base, score_fn, progress, f"grid search ({method})")
+    best_k = _best(scores)
     if best_k < 0:
         raise SatSplatError("the score function returned no finite validation score for any combination")
-    chosen = replace(base, **combos[best_k])
-    return SearchResult(method, chosen, dict(combos[best_k]), best_s, float(score_fn(run(chosen, test), gt_test)),
-                        float(score_fn([real_per_frame[i] for i in val], gt_val)),
-                        float(score_fn([real_per_frame[i] for i in test], gt_test)), table, split)
+    table = [{**c, "val_score": s} for c, s in zip(combos, scores)]
+    return ev.result(replace(ev.base, **combos[best_k]), dict(combos[best_k]), scores[best_k], table, split, score_fn)
 
+
+def staged_search(real_per_frame: Sequence[Detections], renders_per_frame: Sequence[Sequence[Detections]],
+                  gt_per_frame: Sequence[Detections], score_fn: ScoreFn, split: Split,
+                  grid: Mapping[str, Sequence] | None = None, axes: Mapping[str, Sequence] | None = None,
+                  base=None, progress: ProgressCallback | None = None,
+                  geometry: Sequence | None = None) -> SearchResult:
+    """SatSplatYOLO tuned in stages on ``split.val``: the ``grid`` (as :func:`grid_search`), then each
+    of ``axes`` in turn (default :data:`OPTION_AXES`, then :data:`DEPTH_AXES` when the chosen
+    registration is 'depth'), every value of one axis over the parameters chosen so far, a value
+    kept only when it beats the validation score so far. The chosen parameters and the real frames
+    alone are scored once on ``split.test``. The table has every row tried, with its ``stage``."""
+    ev = _Evaluator("satsplat", real_per_frame, renders_per_frame, gt_per_frame, split, geometry, base)
+    grid = default_grid(geometry is not None) if grid is None else grid
+    combos = _combos(grid, ev.params_type)
+    scores = ev.val_scores(combos, ev.base, score_fn, progress, "staged search: grid")
+    k = _best(scores)
+    if k < 0:
+        raise SatSplatError("the score function returned no finite validation score for any combination")
+    table = [{**c, "stage": "grid", "val_score": s} for c, s in zip(combos, scores)]
+    best, current, score = dict(combos[k]), replace(ev.base, **combos[k]), scores[k]
+    stages = dict(OPTION_AXES if axes is None else axes)
+    if axes is None and current.registration == "depth":
+        stages.update(DEPTH_AXES)
+    for name, values in stages.items():
+        axis = _combos({name: values}, ev.params_type)
+        vals = ev.val_scores(axis, current, score_fn, progress, f"staged search: {name}")
+        table += [{**c, "stage": name, "val_score": s} for c, s in zip(axis, vals)]
+        j = _best(vals)
+        if j >= 0 and vals[j] > score:
+            best.update(axis[j])
+            current, score = replace(current, **axis[j]), vals[j]
+    return ev.result(current, best, score, table, split, score_fn)
