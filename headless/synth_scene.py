@@ -20,10 +20,15 @@ import _common  # noqa: E402
 def operator_kwargs(args: argparse.Namespace) -> dict:
     """CLI options -> operator properties (None -> the operator's 'default' sentinel)."""
     o = _common.core("cli.synth").scene_options(args)
+    if o["dataset_seed"] is not None and o["design_index"] is None:
+        raise _common.error_type()("--dataset-seed picks a detector dataset: give the design with --design-index")
     kw = {
         "out_dir": str(Path(args.out).resolve()),
         "from_scene": str(Path(args.from_scene).resolve()) if args.from_scene else "",
         "family": o["family"] or "DEFAULT", "seed": -1 if o["seed"] is None else o["seed"],
+        "design_index": -1 if o["design_index"] is None else o["design_index"],
+        "dataset_seed": o["dataset_seed"] or 0, "dataset_designs": o["dataset_designs"],
+        "dataset_val_fraction": o["dataset_val_fraction"],
         "cad_path": o["cad"] or "", "labels_path": o["labels"] or "", "design_path": o["design"] or "",
         "range_m": o["range_m"] or 0.0, "samples": o["samples"] or 0,
         "sun_strength": -1.0 if o["sun_strength"] is None else o["sun_strength"],

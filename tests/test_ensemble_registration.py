@@ -224,3 +224,24 @@ def test_registration_parameters_are_checked():
                 dict(depth_quantile=1.5), dict(depth_band=-1.0)):
         with pytest.raises(SatSplatError):
             SatSplatParams(**bad)
+
+
+def test_the_search_chooses_the_registration_on_validation_when_frames_have_geometry():
+    from satsplat_addon.ensemble import DEFAULT_GRID, Split, default_grid, grid_search
+
+    assert default_grid(False) == DEFAULT_GRID and default_grid(True)["registration"] == ("offset", "depth")
+    real, renders, geo = frame()
+    reals, rends, geos = [real] * 4, [renders] * 4, [geo] * 4
+    gts = [Detections(np.stack([B, A]), [BODY, ANT])] * 4
+
+    def score(preds, gt):  # the antenna's score: fused (1.0) when registered, demoted (0.3) when not
+        return float(np.mean([p.scores[p.classes == ANT].max() for p in preds]))
+
+    split = Split((0, 1), (2, 3))
+    res = grid_search(reals, rends, gts, score, split, {"registration": ("offset", "depth")}, geometry=geos)
+    assert [r["val_score"] for r in res.table] == [pytest.approx(0.3), 1.0]
+    assert res.params.registration == "depth" and res.test_score == 1.0
+    full = grid_search(reals, rends, gts, score, split, geometry=geos)
+    assert len(full.table) == 2 * len(grid_search(reals, rends, gts, score, split).table)
+    with pytest.raises(SatSplatError, match="needs each frame's geometry"):
+        grid_search(reals, rends, gts, score, split, {"registration": ("depth",)})

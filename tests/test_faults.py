@@ -565,6 +565,19 @@ def test_cad_check_accepts_a_whole_glb(tmp_path):
     assert check_cad_file(tmp_path / "m.gltf") == tmp_path / "m.gltf"
 
 
+@pytest.mark.parametrize("extra,match", [
+    (["--design-index", "100"], "not in the dataset's 0..99"),
+    (["--design-index", "3", "--dataset-designs", "3"], "not in the dataset's 0..2"),
+    (["--dataset-seed", "1"], "--design-index"),
+    (["--family", "known", "--seed", "3", "--design-index", "2"], "not both"),
+    (["--family", "unknown", "--design-index", "0"], "test-only"),
+    (["--design-index", "0", "--design", "d.json"], "give one target"),
+])
+def test_synth_scene_of_a_dataset_design_refuses_what_names_no_design(world, tmp_path, capsys, extra, match):
+    out = tmp_path / "s"
+    assert_clean_failure(capsys, base_argv("synth scene", world, out) + extra, out, match=match)
+
+
 @pytest.mark.parametrize("kind", ["one camera", "parallel cameras"])
 def test_degenerate_cameras_name_the_file(tmp_path, capsys, kind):
     from satsplat_addon.cameras import Camera

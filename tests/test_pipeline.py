@@ -190,3 +190,41 @@ def test_params_files_round_trip_in_strict_json(tmp_path):
     path.write_text(json.dumps({"satsplat": {"group_iuo": 0.4}}))
     with pytest.raises(SatSplatError, match="group_iuo"):
         read_params_file(path)
+
+
+def test_registration_through_depth_in_a_run_and_in_the_table(tiny_scene, detector, tmp_path):
+    """Parameters that register through depth make the run render depth; the table's search then
+    chooses the registration on validation (the literal row keeps the 2D offset)."""
+    from satsplat_addon.ensemble import FrameGeometry, SatSplatParams
+    from satsplat_addon.pipeline.table import tune_and_score
+
+    scene = load_scene(tiny_scene)
+    rig = RigConfig("circular-equidistant", 0.3, 2)
+    settings = RunSettings(rigs=(rig,), frames=8, methods=("real", "satsplat"),
+                           satsplat=SatSplatParams(registration="depth", min_active_renders=0.0))
+    assert settings.wants_depth and not replace(settings, satsplat=SatSplatParams()).wants_depth
+    run = run_scene(scene, detector, settings, tmp_path, log=lambda *a: None)
+    renders_dir = tmp_path / "rigs" / rig.key / "renders"
+    assert len(list(renders_dir.glob("*.depth.npz"))) == 16
+    geometry = run.geometry(rig.key)
+    assert len(geometry) == 8 and all(isinstance(g, FrameGeometry) and len(g) == 2 for g in geometry)
+    assert geometry[0].real.name == run.names[0] and geometry[0].views[1].camera.name.endswith("_r001.png")
+    regs = [r.info.get("registration") for r in run.results[(rig.key, "satsplat")] if not r.info.get("passthrough")]
+    assert regs and all(r["method"] == "depth" for r in regs)
+    table = tune_and_score(run, "tiny", grid={"group_iou": (0.5,), "fuse_iou": (0.5,)})
+    chosen = table.row(rig.key, "satsplat").params["chosen"]
+    assert set(chosen) == {"group_iou", "fuse_iou", "registration"}
+    assert "registration" not in table.row(rig.key, "satsplat-paper").params["chosen"]
+    # a rig rendered without depth has no geometry, and parameters that need it say so
+    plain = run_scene(scene, detector, replace(settings, satsplat=SatSplatParams()), tmp_path / "plain",
+                      log=lambda *a: None)
+    assert plain.geometry(rig.key) is None
+    from satsplat_addon.pipeline.stages import load_geometry
+
+    with pytest.raises(SatSplatError, match="render the rig with depth"):
+        load_geometry(scene, plain.frames, plain.rig_objects[rig.key], tmp_path / "plain" / "rigs" / rig.key / "renders")
+    # a rig whose renders show nothing (all depth 0) is refused, not registered into an empty result
+    for p in renders_dir.glob("*.depth.npz"):
+        np.savez_compressed(p.with_suffix(""), depth=np.zeros((96, 128), np.float32))
+    with pytest.raises(SatSplatError, match="none of the rig's 16 renders has depth"):
+        load_geometry(scene, run.frames, run.rig_objects[rig.key], renders_dir)

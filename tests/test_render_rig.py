@@ -129,3 +129,41 @@ def test_satsplat_render_cuda_request_without_gpu(tmp_path, model, capsys):
     rc = main(["render", "--model", str(ply), "--rig", str(tmp_path / "rig"), "--out", str(tmp_path / "o"),
                "--device", "cuda"])
     assert rc == 2 and "CUDA" in capsys.readouterr().err
+
+
+def test_rig_depth_files_are_the_expected_depth_and_resume(tmp_path, model):
+    from satsplat_addon.render.rig_render import depth_name, read_depth
+
+    cams = small_orbit(3)
+    render_rig(model, cams, tmp_path)  # without depth first: no depth files
+    assert not list(tmp_path.glob("*.depth.npz"))
+    first = render_rig(model, cams, tmp_path, depth=True)  # the images are fresh but their depth is missing
+    assert len(first.rendered) == 3
+    for cam in cams:
+        with torch.no_grad():
+            ref = render(model, cam, return_depth=True).expected_depth.numpy()
+        d = read_depth(tmp_path / depth_name(cam))
+        assert d.dtype == np.float32 and d.shape == (cam.height, cam.width)
+        np.testing.assert_allclose(d, ref, rtol=1e-6, atol=0)
+        assert d.max() > 5.0 and np.all(d[ref == 0] == 0)
+    assert render_rig(model, cams, tmp_path, depth=True).rendered == []
+    assert render_rig(model, cams, tmp_path).rendered == []  # without depth the images are still fresh
+    (tmp_path / depth_name(cams[2])).write_bytes(b"damaged")
+    assert [p.name for p in render_rig(model, cams, tmp_path, depth=True).rendered] == [output_name(cams[2])]
+    assert np.array_equal(read_depth(tmp_path / depth_name(cams[2])).shape, (48, 64))
+    # prune keeps the depth of the cameras kept and drops the others'
+    render_rig(model, cams[:2], tmp_path, prune=True)
+    assert sorted(p.name for p in tmp_path.glob("*.depth.npz")) == sorted(depth_name(c) for c in cams[:2])
+
+
+def test_damaged_or_missing_depth_files_are_named(tmp_path):
+    from satsplat_addon.render.rig_render import read_depth
+
+    with pytest.raises(SatSplatError, match="render the rig with depth"):
+        read_depth(tmp_path / "missing.depth.npz")
+    (tmp_path / "bad.depth.npz").write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(SatSplatError, match="bad.depth.npz"):
+        read_depth(tmp_path / "bad.depth.npz")
+    np.savez_compressed(tmp_path / "nan.depth.npz", depth=np.full((4, 4), np.nan, np.float32))
+    with pytest.raises(SatSplatError, match="finite"):
+        read_depth(tmp_path / "nan.depth.npz")

@@ -29,6 +29,9 @@ def options_from_operator(op) -> dict:
     return dict(
         family=None if other or op.family == "DEFAULT" else op.family,
         seed=None if other or op.seed < 0 else op.seed,
+        design_index=None if other or op.design_index < 0 else op.design_index,
+        dataset_seed=None if other or op.design_index < 0 else op.dataset_seed,
+        dataset_designs=op.dataset_designs, dataset_val_fraction=op.dataset_val_fraction,
         cad=bpy.path.abspath(op.cad_path) if op.cad_path else None,
         labels=bpy.path.abspath(op.labels_path) if op.labels_path else None,
         design=bpy.path.abspath(op.design_path) if op.design_path else None,
@@ -55,6 +58,12 @@ class SATSPLAT_OT_synth_scene(bpy.types.Operator):
                                description="rebuild the scene a scene.json describes (the other settings are ignored)")
     family: EnumProperty(name="Family", items=_FAMILY_ITEMS, default="DEFAULT")
     seed: IntProperty(name="Seed", default=-1, min=-1, description="design seed (-1: the default seed)")
+    design_index: IntProperty(name="Dataset Design", default=-1, min=-1,
+                              description="design K of a detector dataset instead of the seed (-1: not one)")
+    dataset_seed: IntProperty(name="Dataset Seed", default=0, min=0, description="that dataset's seed")
+    dataset_designs: IntProperty(name="Dataset Designs", default=100, min=1, description="that dataset's designs")
+    dataset_val_fraction: FloatProperty(name="Dataset Val Fraction", default=0.2, min=0.0, max=0.99,
+                                        description="that dataset's fraction of designs in val")
     cad_path: StringProperty(name="CAD Model", subtype="FILE_PATH", default="",
                              description="a .glb/.gltf/.blend model instead of a procedural design")
     labels_path: StringProperty(name="Label Map", subtype="FILE_PATH", default="",

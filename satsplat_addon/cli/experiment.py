@@ -10,6 +10,7 @@ from .options import integer, fraction, positive, seed
 
 def register(sub) -> None:
     from ..pipeline.experiment import SATELLITES, SETTINGS
+    from ..pipeline.table import SEARCHES
     from .run import DEFAULT_DETECTOR
 
     p = sub.add_parser("experiment", help="reproduce the paper's Table (rig methods x radii, known/unknown satellites)",
@@ -28,6 +29,12 @@ def register(sub) -> None:
     p.add_argument("--conf", type=fraction, default=0.001, help="detector threshold on the real frames")
     p.add_argument("--render-conf", type=fraction, default=0.25, help="detector threshold on the renders")
     p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--depth", action="store_true",
+                   help="render the rigs with depth too: SatSplatYOLO's search then also chooses its registration, "
+                        "the 2D offset or through depth (larger render folders)")
+    p.add_argument("--search", choices=SEARCHES, default="grid",
+                   help="grid: SatSplatYOLO's four thresholds (and the registration with --depth); staged: then every "
+                        "other option (linkage, real-seeded groups, fusion confidence, ...), one at a time")
     p.add_argument("--out", default=None, help="output folder (default out/experiment/<setting>)")
     p.add_argument("--executor", default="inprocess", choices=("inprocess", "ray"),
                    help="ray: render the rigs in blocks of cameras as Ray tasks (pip install 'satsplat[cluster]'); "
@@ -51,6 +58,7 @@ def run(args) -> int:
         if any(r <= 0 for r in args.radii):
             raise SatSplatError(f"--radii must be positive, got {args.radii}")
         setting = replace(setting, radii=tuple(args.radii))
+    setting = replace(setting, depth=setting.depth or args.depth, search=args.search)
     out = check_output_dir(args.out or f"out/experiment/{setting.name}", "experiment folder")
     executor = None
     if args.executor != "inprocess" or args.ray_address:

@@ -51,6 +51,15 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--labels", default=None, help="the CAD model's label map (JSON: object name -> class or null)")
     g.add_argument("--design", default=None,
                    help="a design JSON (or a scene.json / dataset design record) instead of --family/--seed")
+    g.add_argument("--design-index", type=integer(0, 999_999, "designs"), default=None,
+                   help="design K of a detector dataset (`synth dataset --family F --seed S`: design seed "
+                        "S x 1e6 + K) instead of --seed; the defaults are the shipped detector's dataset "
+                        "(known, seed 0, 100 designs, val fraction 0.2), whose 80 train designs it saw")
+    g.add_argument("--dataset-seed", type=seed, default=None, help="that dataset's --seed (default 0)")
+    g.add_argument("--dataset-designs", type=count, default=100,
+                   help="that dataset's --designs (default 100; with the val fraction it fixes the split)")
+    g.add_argument("--dataset-val-fraction", type=number(0.0, 1.0, open_hi=True), default=0.2,
+                   help="that dataset's --val-fraction (default 0.2)")
     g = p.add_argument_group("capture")
     g.add_argument("--trajectory", choices=TRAJECTORIES, default="circumnavigation")
     g.add_argument("--frames", type=integer(1, 100_000, "views"), default=84, help="number of views (default 84)")
@@ -78,7 +87,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 SCENE_KEYS = ("family", "seed", "cad", "labels", "design", "trajectory", "frames", "range_m", "fov", "width", "height",
               "samples", "denoise", "threads", "sun", "sun_azimuth", "sun_elevation", "sun_strength",
               "earth_albedo", "stars", "noise", "motion_blur", "min_visible", "min_size", "points_per_frame",
-              "scene_seed", "elevation_amplitude", "yaw_step", "altitude_km")
+              "scene_seed", "elevation_amplitude", "yaw_step", "altitude_km", "design_index", "dataset_seed",
+              "dataset_designs", "dataset_val_fraction")
 
 
 def scene_options(args: argparse.Namespace) -> dict:
@@ -133,6 +143,10 @@ def _run_scene(args) -> int:
 
     check_output_dir(args.out, "scene folder")
     spec = read_scene_spec(args.from_scene) if args.from_scene else scene_spec_from_options(**scene_options(args))
+    ds = spec.target.dataset
+    if ds is not None:
+        print(f"target: design {ds.index} of the {spec.target.family} dataset of seed {ds.seed} (design seed "
+              f"{spec.target.seed}; its {ds.split} split)")
     res = build_scene(spec, args.out, make_renderer, progress=_log_progress("synth scene"))
     per = f"{sum(res.render_seconds) / len(res.render_seconds):.2f} s/frame" if res.render_seconds else "nothing to render"
     print(f"scene: {res.out} -- {res.frames} frames ({res.rendered} rendered, {res.reused} kept; {per}), "

@@ -52,7 +52,9 @@ class RenderView:
             raise SatSplatError(f"a render view needs a Camera, got {type(self.camera).__name__}")
         shape = (self.camera.height, self.camera.width)
         for name in ("depth", "alpha"):
-            a = np.asarray(getattr(self, name), dtype=np.float64)
+            a = np.asarray(getattr(self, name))
+            if a.dtype not in (np.float32, np.float64):  # float32 maps stay float32 (a rig's worth is large)
+                a = a.astype(np.float64)
             if a.shape != shape:
                 raise SatSplatError(f"render {self.camera.name or '(unnamed)'}: {name} map is {a.shape[::-1]} "
                                     f"(W, H), the camera {shape[::-1]}")

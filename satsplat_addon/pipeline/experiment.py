@@ -7,6 +7,9 @@ Columns: precision, recall, mAP@0.5, mAP@0.5:0.95 on the test frames, per satell
 
 * ``known``      a known-family design (seed 777) that the detector never saw (its training
                  designs are seeds 0..99 of that family);
+* ``known-train`` a known-family design the detector was trained on (:data:`KNOWN_TRAIN_DESIGN`
+                 of its dataset, in the train split), on an orbit it never saw (the dataset had
+                 10 random views of it): the paper's known satellite, seen in training;
 * ``unknown``    the embedded default scene (unknown family, seed 6);
 * ``sentinel-6`` the Sentinel-6 CAD orbit, when its CAD model is in the data folder
                  (``SATSPLAT_SHARED_DATA``; by default ``shared/data`` beside the checkout). No threshold is
@@ -48,8 +51,15 @@ class Satellite:
     tune_on: str | None = None  # never tune on this one: take that satellite's validation choices
 
 
+#: The shipped detector's dataset is ``satsplat synth dataset --family known --designs 100
+#: --views-per-design 10 --seed 0`` (split by design: 80 train, 20 val); this design of it went to
+#: the train split (4 antennas, 9 thrusters, 2 panels).
+KNOWN_TRAIN_DESIGN = 0
+
 SATELLITES = {
     "known": Satellite("known", "known_777", {"family": "known", "seed": 777}),
+    "known-train": Satellite("known-train", f"known_train_d{KNOWN_TRAIN_DESIGN:05d}",
+                             {"family": "known", "dataset_seed": 0, "design_index": KNOWN_TRAIN_DESIGN}),
     "unknown": Satellite("unknown", str(DEFAULT_SCENE)),  # always the embedded scene
     "sentinel-6": Satellite("sentinel-6", "sentinel6", {"cad": str(SHARED_DATA / "Sentinel-6.glb"),
                                                         "labels": str(SHARED_DATA / "sentinel6_labels.json")},
@@ -68,6 +78,8 @@ class Setting:
     rig_methods: tuple[str, ...] = METHODS
     satellites: tuple[str, ...] = tuple(SATELLITES)
     grid: dict | None = None  # None: ensemble.search.DEFAULT_GRID
+    depth: bool = False  # render the rigs with depth: the search then also chooses the registration
+    search: str = "grid"  # 'staged': also every other SatSplatYOLO option, one at a time (table.SEARCHES)
 
 
 SETTINGS = {
@@ -192,10 +204,12 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
         folder = ensure_scene(sat, scenes_dir, log)
         ensure_model(folder, log)
         scene = load_scene(folder)
-        run = run_scene(scene, detector, RunSettings(rigs=rigs, frames=setting.frames, device=device),
+        run = run_scene(scene, detector, RunSettings(rigs=rigs, frames=setting.frames, device=device,
+                                                     depth=setting.depth),
                         out / sat.name, log=log, render_detector=render_detector, executor=executor)
         if sat.tune_on is None:
-            result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed)
+            result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed,
+                                                     search=setting.search)
         else:
             result.tables[sat.name] = score_transferred(run, sat.name, result.tables[sat.tune_on])
         write_json(out / "experiment.json", result.to_json())

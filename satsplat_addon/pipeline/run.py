@@ -22,8 +22,8 @@ from ..io.atomic import write_json
 from ..io.cache import file_digest
 from ..io.progress import ProgressCallback
 from .scene import Scene
-from .stages import (RigConfig, as_dict, detect_real, frame_names, ground_truth, load_images, make_rig,
-                     render_and_detect, scene_attention)
+from .stages import (RigConfig, as_dict, detect_real, frame_names, ground_truth, load_geometry, load_images,
+                     make_rig, render_and_detect, scene_attention)
 
 ALL_METHODS = ("real", "tta", "satsplat", "wbf")
 PER_RIG = ("satsplat", "wbf")
@@ -40,6 +40,7 @@ class RunSettings:
     wbf: WBFParams = field(default_factory=WBFParams)
     tta: TTAParams = field(default_factory=TTAParams)
     device: str | None = None  # renderer device (None: CPU tensors as read)
+    depth: bool = False  # also render each rig camera's depth (registration 'depth'; implied by it)
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in ALL_METHODS]
@@ -50,6 +51,11 @@ class RunSettings:
 
     def params_for(self, method: str):
         return {"satsplat": self.satsplat, "wbf": self.wbf, "tta": self.tta}.get(method)
+
+    @property
+    def wants_depth(self) -> bool:
+        """Whether the rigs are rendered with depth: asked for, or needed by the SatSplatYOLO parameters."""
+        return self.depth or ("satsplat" in self.methods and self.satsplat.registration == "depth")
 
 
 @dataclass
@@ -66,6 +72,15 @@ class SceneRun:
     metrics: dict[tuple[str, str], EvalResult]
     rigs: dict[str, RigConfig]
     timings: dict[str, float]
+    rig_objects: dict = field(default_factory=dict)  # rig key -> its Rig (cameras, parents)
+    depth_rigs: tuple = ()  # rig keys rendered with depth
+
+    def geometry(self, key: str) -> list | None:
+        """Rig ``key``'s per-frame geometry (cameras and render depth) read from disk, or None when
+        it was rendered without depth. Read on demand: a rig's depth maps are large."""
+        if key not in self.depth_rigs:
+            return None
+        return load_geometry(self.scene, self.frames, self.rig_objects[key], self.out / "rigs" / key / "renders")
 
     def to_json(self) -> dict:
         return {
@@ -108,9 +123,13 @@ def real_results(real: list, settings: RunSettings, images=None, detector: Detec
     return results
 
 
-def rig_results(real: list, renders: list, key: str, settings: RunSettings) -> dict[tuple[str, str], list[EnsembleResult]]:
-    """The per-rig methods (``satsplat``, ``wbf``) on one rig's render detections."""
-    return {(key, m): ensemble_frames(real, renders, settings.params_for(m), m) for m in PER_RIG if m in settings.methods}
+def rig_results(real: list, renders: list, key: str, settings: RunSettings,
+                geometry: list | None = None) -> dict[tuple[str, str], list[EnsembleResult]]:
+    """The per-rig methods (``satsplat``, ``wbf``) on one rig's render detections (``geometry``: its
+    per-frame cameras and render depth, for SatSplatYOLO's registration 'depth')."""
+    return {(key, m): ensemble_frames(real, renders, settings.params_for(m), m,
+                                      geometry=geometry if m == "satsplat" else None)
+            for m in PER_RIG if m in settings.methods}
 
 
 def score_results(scene: Scene, frames: list[int], results: dict) -> dict[tuple[str, str], EvalResult]:
@@ -145,19 +164,24 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
     if "tta" in settings.methods:
         timings["tta"] = time.perf_counter() - t
     renders: dict[str, list] = {}
+    rigs: dict = {}
     if settings.rigs:
         model, model_id = load_model(scene, settings.device)
         for cfg in settings.rigs:
             t = time.perf_counter()
             rig_out = out / "rigs" / cfg.key
-            rig = make_rig(scene, frames, cfg, rig_out / "rig")
+            rig = rigs[cfg.key] = make_rig(scene, frames, cfg, rig_out / "rig")
             renders[cfg.key] = render_and_detect(scene, model, model_id, rig, render_detector, rig_out,
-                                                 settings.device, progress, executor=executor)
+                                                 settings.device, progress, executor=executor,
+                                                 depth=settings.wants_depth)
             timings[f"render+detect {cfg.key}"] = time.perf_counter() - t
-            results.update(rig_results(real, renders[cfg.key], cfg.key, settings))
+            geometry = load_geometry(scene, frames, rig, rig_out / "renders") if settings.wants_depth else None
+            results.update(rig_results(real, renders[cfg.key], cfg.key, settings, geometry))
+            del geometry
             log(f"  {cfg.key}: {len(rig.cameras)} renders in {timings[f'render+detect {cfg.key}']:.0f} s")
     metrics = score_results(scene, frames, results)
     timings["total"] = time.perf_counter() - t0
-    run = SceneRun(scene, out, frames, names, real, renders, results, metrics, {c.key: c for c in settings.rigs}, timings)
+    run = SceneRun(scene, out, frames, names, real, renders, results, metrics, {c.key: c for c in settings.rigs},
+                   timings, rigs, tuple(rigs) if settings.wants_depth else ())
     write_json(out / "results.json", run.to_json(), indent=None)
     return run

@@ -5,7 +5,7 @@ out/
   real/                 detections of the real frames (detect_files: JSON, YOLO txt, drawn PNG)
   rigs/<rig key>/
     rig/                the rig (COLMAP text + transforms.json + rig.json + rig.png)
-    renders/            one RGBA PNG per rig camera (render_rig)
+    renders/            one RGBA PNG per rig camera (render_rig), and its .depth.npz when asked
     detections/         detections of the renders (detect_files, not drawn)
 ```
 
@@ -102,16 +102,41 @@ def detect_real(scene: Scene, frames: list[int], detector: Detector, out: Path,
 
 def render_and_detect(scene: Scene, model, model_id: str, rig: Rig, detector: Detector, rig_out: Path,
                       device=None, progress: ProgressCallback | None = None,
-                      executor=None) -> list[list[Detections]]:
-    """Render every rig camera (on ``executor``, default in process) and detect on the renders;
-    returns per real frame its m Detections."""
+                      executor=None, depth: bool = False) -> list[list[Detections]]:
+    """Render every rig camera (on ``executor``, default in process; ``depth``: with its depth) and
+    detect on the renders; returns per real frame its m Detections."""
     from ..render.rig_render import output_name, render_rig
 
     render_rig(model, rig.cameras, rig_out / "renders", model_id=model_id, device=device, progress=progress,
-               executor=executor)
+               executor=executor, depth=depth)
     paths = [rig_out / "renders" / output_name(c) for c in rig.cameras]
     dets = detect_images(detector, paths, rig_out / "detections", draw=False, progress=progress)
     return by_frame(dets, rig)
+
+
+def load_geometry(scene: Scene, frames: list[int], rig: Rig, renders_dir: Path, min_alpha: float = 0.5) -> list:
+    """Per real frame its :class:`~..ensemble.registration.FrameGeometry`: its camera and, per render
+    (rig order), the render camera, its depth (``.depth.npz``) and its alpha (the PNG's A channel).
+    A rig none of whose renders has depth (every pixel below ``min_alpha``) is an error."""
+    from ..ensemble.registration import FrameGeometry, RenderView
+    from ..io.images import read_image
+    from ..render.rig_render import depth_name, output_name, read_depth
+
+    views: list[list] = [[] for _ in frames]
+    for cam, parent in zip(rig.cameras, rig.parents):
+        png = renders_dir / output_name(cam)
+        _, alpha = read_image(png, with_alpha=True)
+        if alpha is None:
+            raise SatSplatError("the render has no alpha channel: not a satsplat render", png)
+        depth = read_depth(renders_dir / depth_name(cam))
+        if depth.shape != alpha.shape:
+            raise SatSplatError(f"depth {depth.shape} and image {alpha.shape} differ in size", png)
+        views[int(parent)].append(RenderView(cam, depth, alpha.astype(np.float32)))
+    geometry = [FrameGeometry(scene.cameras[f], v) for f, v in zip(frames, views)]
+    if rig.cameras and not any(v.has_depth(min_alpha) for g in geometry for v in g.views):
+        raise SatSplatError(f"none of the rig's {len(rig.cameras)} renders has depth (no pixel with alpha >= "
+                            f"{min_alpha:g}): the model shows nothing from these cameras", renders_dir)
+    return geometry
 
 
 def by_frame(dets: list[Detections], rig: Rig) -> list[list[Detections]]:

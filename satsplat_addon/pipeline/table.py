@@ -9,6 +9,11 @@ A satellite on which nothing may be tuned (the Sentinel-6 CAD model) takes the p
 best rig chosen on another satellite's validation frames and is scored on all its frames
 (:func:`score_transferred`).
 
+Registration: a rig rendered with depth (``satsplat experiment --depth``) adds the choice of
+registration, the 2D offset or depth (``ensemble.search.REGISTRATION_AXIS``), to its grid; its
+frames' geometry is read from disk one rig at a time. ``search="staged"`` also tunes every other
+option of SatSplatYOLO, one axis at a time after the grid (``ensemble.search.staged_search``).
+
 Uncertainty, with rules fixed before any test number is seen: every row carries a 95 % block-
 bootstrap interval of its test mAP@0.5 and a paired bootstrap test against the real frames on
 the same test frames (``evaluate.bootstrap``, blocks of ``block`` frames). The guarded row uses
@@ -24,8 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..ensemble import SatSplatParams, grid_search, make_ensembler, split_frames
-from ..ensemble.search import DEFAULT_GRID, Split
+from ..ensemble import SatSplatParams, grid_search, make_ensembler, split_frames, staged_search
+from ..ensemble.search import DEFAULT_GRID, REGISTRATION_AXIS, Split
+from ..errors import SatSplatError
 from ..evaluate.bootstrap import bootstrap_map50, paired_bootstrap
 from ..evaluate.metrics import EvalResult, evaluate_detections
 from .params_io import params_from_json, params_to_json
@@ -108,8 +114,18 @@ def _uncertainty(preds, real, gts, block: int) -> tuple[dict, dict]:
     return ci.to_json(), paired_bootstrap(real, preds, gts, block=block, n_boot=N_BOOT, seed=0).to_json()
 
 
+SEARCHES = ("grid", "staged")
+
+
+def _predict(ens, run: SceneRun, renders, geometry, frames) -> list:
+    return [ens(run.real[i], renders[i], geometry=None if geometry is None else geometry[i]).detections
+            for i in frames]
+
+
 def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, block: int = 6, seed: int = 0,
-                   grid: dict | None = None, progress=None) -> SatelliteTable:
+                   grid: dict | None = None, progress=None, search: str = "grid") -> SatelliteTable:
+    if search not in SEARCHES:
+        raise SatSplatError(f"search must be one of {', '.join(SEARCHES)}; got {search!r}")
     gts = ground_truth(run.scene, run.frames)
     n = len(run.frames)
     split = split_frames(n, val_fraction, block, seed, gap=1 if n >= 4 * block else 0, circular=True)
@@ -127,21 +143,29 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
                              *_uncertainty(tp, real_test, gt_test, block)))
     for rig in run.rigs:
         renders = run.renders[rig]
-        for label, g in (("satsplat", grid or DEFAULT_GRID), (PAPER, grid or DEFAULT_GRID), ("wbf", WBF_GRID)):
+        geometry = run.geometry(rig)
+        thresholds = {**(grid or DEFAULT_GRID), **(REGISTRATION_AXIS if geometry is not None else {})}
+        # the literal row stays the paper's method: the 2D offset, its four thresholds tuned
+        for label, g in (("satsplat", thresholds), (PAPER, grid or DEFAULT_GRID), ("wbf", WBF_GRID)):
             method = _method(label)
             if (rig, method) not in run.results:
                 continue
             base = SatSplatParams.paper() if label == PAPER else None
-            s = grid_search(run.real, renders, gts, map50, split, g, base=base, method=method, progress=progress)
+            geo = geometry if label == "satsplat" else None
+            if label == "satsplat" and search == "staged":
+                s = staged_search(run.real, renders, gts, map50, split, g, progress=progress, geometry=geo)
+            else:
+                s = grid_search(run.real, renders, gts, map50, split, g, base=base, method=method, progress=progress,
+                                geometry=geo)
             ens = make_ensembler(method, s.params)
-            preds = [ens(run.real[i], renders[i]).detections for i in test]
+            preds = _predict(ens, run, renders, geo, test)
             rows.append(TableRow(rig, label, _evaluate(preds, gt_test), s.val_score,
                                  {"chosen": s.best, "all": params_to_json(s.params)},
                                  *_uncertainty(preds, real_test, gt_test, block)))
             if label == "satsplat":
                 # the rule, fixed before any test number: the ensemble only where its paired
                 # validation gain over the real frames has a 95 % lower bound above 0
-                val_preds = [ens(run.real[i], renders[i]).detections for i in val]
+                val_preds = _predict(ens, run, renders, geo, val)
                 gain = paired_bootstrap(real_val, val_preds, gt_val, block=block, n_boot=N_BOOT, seed=0)
                 use = gain.low > 0
                 guarded = preds if use else real_test
@@ -169,14 +193,22 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable) -> 
         if rig == NO_RIG:
             rows.append(TableRow(rig, method, _evaluate([r.detections for r in results], gts), float("nan")))
     for rig in run.rigs:
+        geometry = None
         for label in ("satsplat", GUARDED, PAPER, "wbf"):
             try:
                 chosen = source.row(rig, label).params
             except StopIteration:
                 continue
-            ens = make_ensembler(_method(label), params_from_json(_method(label), chosen["all"]))
+            params = params_from_json(_method(label), chosen["all"])
+            ens = make_ensembler(_method(label), params)
+            if getattr(params, "registration", "offset") == "depth" and geometry is None:
+                geometry = run.geometry(rig)
+                if geometry is None:
+                    raise SatSplatError(f"{satellite}: {source.satellite}'s parameters for {rig} register through "
+                                        f"depth, but this satellite's rig was rendered without it (--depth)")
             if chosen.get("applied", True):
-                preds = [ens(run.real[i], run.renders[rig][i]).detections for i in frames]
+                preds = _predict(ens, run, run.renders[rig], geometry if _method(label) == "satsplat" else None,
+                                 frames)
             else:
                 preds = [run.real[i] for i in frames]
             rows.append(TableRow(rig, label, _evaluate(preds, gts), float("nan"),

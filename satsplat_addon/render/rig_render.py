@@ -2,7 +2,10 @@
 
 Each camera gives ``<out_dir>/<stem of camera.name>.png``, an RGBA PNG: RGB is the render
 composited over the background colour (exactly ``RenderOutput.rgb``, what a detector sees) and
-A is the accumulated opacity ``1 - T_final`` (a soft object mask). Files are written atomically
+A is the accumulated opacity ``1 - T_final`` (a soft object mask). With ``depth`` it also gives
+``<stem>.depth.npz`` (``depth``: the expected view-space depth, ``RenderOutput.expected_depth``,
+float32, 0 where nothing is hit; :func:`read_depth`), what registration through depth needs
+(``SatSplatParams(registration="depth")``). Files are written atomically
 and recorded in the folder's :class:`~satsplat_addon.io.cache.Manifest` under a fingerprint of
 the model (file digest, or a digest of its tensors), the camera (intrinsics, size, pose) and the
 render settings, so a rerun skips every image that is already up to date.
@@ -11,16 +14,19 @@ render settings, so a rerun skips every image that is already up to date.
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from ..cameras import Camera
 from ..errors import SatSplatError
 from ..gaussians.model import GaussianModel
+from ..io.atomic import write_bytes
 from ..io.cache import Manifest, fingerprint
 from ..io.images import write_image
 from ..io.progress import ProgressCallback, track
@@ -61,6 +67,31 @@ def output_name(camera: Camera) -> str:
     return f"{stem}.png"
 
 
+def depth_name(camera: Camera) -> str:
+    """``frame_00000_r003.depth.npz``: the depth beside the render ``frame_00000_r003.png``."""
+    return output_name(camera)[:-len(".png")] + ".depth.npz"
+
+
+def write_depth(path: Path, depth) -> None:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, depth=np.asarray(depth, dtype=np.float32))
+    write_bytes(path, buf.getvalue())
+
+
+def read_depth(path: str | os.PathLike) -> np.ndarray:
+    """The (H, W) float32 expected depth :func:`render_rig` wrote with ``depth=True``."""
+    try:
+        with np.load(path) as z:
+            d = np.asarray(z["depth"], dtype=np.float32)
+    except FileNotFoundError:
+        raise SatSplatError("no depth for this render: render the rig with depth", path) from None
+    except Exception as e:  # a damaged or foreign file (zip, pickle, key errors)
+        raise SatSplatError(f"not a depth file of satsplat render ({type(e).__name__})", path) from None
+    if d.ndim != 2 or not np.all(np.isfinite(d)) or np.any(d < 0):
+        raise SatSplatError("depth file holds no (H, W) map of finite non-negative depths", path)
+    return d
+
+
 def _camera_record(cam: Camera) -> dict:
     return {"K": [cam.fx, cam.fy, cam.cx, cam.cy], "size": [cam.width, cam.height], "R": cam.R, "t": cam.t}
 
@@ -68,7 +99,7 @@ def _camera_record(cam: Camera) -> dict:
 def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, background=(0.0, 0.0, 0.0),
                sh_degree: int | None = None, model_id: str | None = None, device=None,
                progress: ProgressCallback | None = None, backend: str = "auto", executor=None,
-               block: int = 8, prune: bool = False) -> RigRenderResult:
+               block: int = 8, prune: bool = False, depth: bool = False) -> RigRenderResult:
     """Render ``model`` from every camera into ``out_dir`` (module docstring); returns what was
     rendered and what was skipped as up to date. ``model_id`` identifies the model for the resume
     cache (pass the PLY's file digest); by default it is a digest of the tensors. ``device``: where
@@ -77,10 +108,12 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     (:mod:`.executors`, default in process) renders the out-of-date cameras in blocks of
     ``block``; the images and the manifest are the same files whichever executor renders.
     ``prune``: remove the recorded renders of cameras that are not in ``cameras`` (the folder
-    then holds this rig's renders only)."""
+    then holds this rig's renders only). ``depth``: also write each camera's ``.depth.npz`` (a
+    camera whose image is up to date but whose depth is not is rendered again)."""
     cameras = list(cameras)
     out = Path(out_dir)
     names = [output_name(c) for c in cameras]
+    dnames = [depth_name(c) for c in cameras]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise SatSplatError(f"several cameras would write the same file: {dup[:5]}", out)
@@ -92,20 +125,26 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
     manifest = Manifest(out)
     result = RigRenderResult()
     if prune:
-        result.removed = manifest.forget(sorted(set(manifest.names()) - set(names)))
+        result.removed = manifest.forget(sorted(set(manifest.names()) - set(names) - set(dnames)))
+
+    def fresh(name: str, dname: str, fp: str) -> bool:
+        return manifest.is_fresh(name, fp) and (not depth or manifest.is_fresh(dname, fp))
+
     if executor is None:
         saved = time.monotonic()
         try:
-            for cam, name in track(list(zip(cameras, names)), desc="render", callback=progress):
+            for cam, name, dname in track(list(zip(cameras, names, dnames)), desc="render", callback=progress):
                 fp = fingerprint(mid, _camera_record(cam), settings)
                 path = out / name
-                if manifest.is_fresh(name, fp):
+                if fresh(name, dname, fp):
                     result.skipped.append(path)
                     continue
-                _render_one(model, cam, path, background, sh_degree, backend)
+                _render_one(model, cam, path, background, sh_degree, backend, out / dname if depth else None)
                 # the manifest is rewritten about once a second, not per image (it grows with the rig);
                 # a kill loses at most that second's records, whose renders are redone identically
                 due = time.monotonic() - saved > MANIFEST_SAVE_S
+                if depth:
+                    manifest.record(dname, fp, save=False)
                 manifest.record(name, fp, save=due)
                 if due:
                     saved = time.monotonic()
@@ -115,18 +154,20 @@ def render_rig(model: GaussianModel, cameras, out_dir: str | os.PathLike, *, bac
                 manifest.save()
         return result
     todo = []
-    for cam, name in zip(cameras, names):
+    for cam, name, dname in zip(cameras, names, dnames):
         fp = fingerprint(mid, _camera_record(cam), settings)
-        if manifest.is_fresh(name, fp):
+        if fresh(name, dname, fp):
             result.skipped.append(out / name)
         else:
             todo.append((cam, name, fp))
     blocks = [todo[i:i + block] for i in range(0, len(todo), max(1, block))]
-    shared = (model, str(out), tuple(float(v) for v in background), sh_degree, backend)
+    shared = (model, str(out), tuple(float(v) for v in background), sh_degree, backend, bool(depth))
     done = 0
     for names_done in track(executor.map(_render_block, shared, [[c for c, _, _ in b] for b in blocks]),
                             total=len(blocks), desc="render", callback=_per_block(progress, blocks, len(todo))):
         for name in names_done:  # in camera order: the manifest is the in-process run's file
+            if depth:
+                manifest.record(name[:-len(".png")] + ".depth.npz", todo[done][2], save=False)
             manifest.record(name, todo[done][2], save=False)
             result.rendered.append(out / name)
             done += 1
@@ -145,18 +186,22 @@ def _per_block(progress, blocks, total):
     return callback
 
 
-def _render_one(model, cam, path: Path, background, sh_degree, backend) -> None:
+def _render_one(model, cam, path: Path, background, sh_degree, backend, depth_path: Path | None = None) -> None:
     with torch.inference_mode():
-        image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend)
+        image = render(model, cam, background=background, sh_degree=sh_degree, backend=backend,
+                       return_depth=depth_path is not None)
+    if depth_path is not None:
+        write_depth(depth_path, image.expected_depth.cpu().numpy())
     write_image(path, image.rgb.cpu().numpy(), alpha=image.alpha.cpu().numpy())
 
 
 def _render_block(shared, cameras) -> list[str]:
     """One executor task: render ``cameras`` to their files (written atomically); their names."""
-    model, out, background, sh_degree, backend = shared
+    model, out, background, sh_degree, backend, depth = shared
     names = []
     for cam in cameras:
         name = output_name(cam)
-        _render_one(model, cam, Path(out) / name, background, sh_degree, backend)
+        _render_one(model, cam, Path(out) / name, background, sh_degree, backend,
+                    Path(out) / depth_name(cam) if depth else None)
         names.append(name)
     return names

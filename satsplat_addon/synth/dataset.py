@@ -54,7 +54,8 @@ from .noise import add_sensor_noise
 from .render_api import design_instances
 from .render_settings import RenderSettings
 from .sampler import sample_design
-from .scene_spec import TargetSpec
+from .design import SpacecraftDesign
+from .scene_spec import DatasetDesign, TargetSpec
 
 DATASET_FORMAT = 1
 SPLITS = ("train", "val", "valfam")
@@ -145,6 +146,25 @@ class DatasetSpec:
 
 def design_seed(spec: DatasetSpec, i: int) -> int:
     return int(spec.seed) * 1_000_000 + int(i)
+
+
+def dataset_design(spec: DatasetSpec, i: int) -> SpacecraftDesign:
+    """Design ``i`` of the dataset, exactly as :func:`build_dataset` renders it."""
+    if not 0 <= int(i) < spec.total_designs:
+        raise SatSplatError(f"design index {i} is not in the dataset's 0..{spec.total_designs - 1}")
+    return sample_design(spec.family_of(int(i)), design_seed(spec, int(i)))
+
+
+def dataset_target(family: str = "known", seed: int = 0, index: int = 0, designs: int = 100,
+                   val_fraction: float = 0.2) -> TargetSpec:
+    """A scene target that is design ``index`` of the one-family dataset ``satsplat synth dataset
+    --family family --designs designs --seed seed --val-fraction val_fraction`` (the shipped
+    detector's: known, 100, 0, 0.2), with the split it went to there (train: the detector saw it)."""
+    spec = DatasetSpec(family=family, designs=int(designs), seed=int(seed), val_fraction=float(val_fraction))
+    design = dataset_design(spec, index)
+    return TargetSpec(design.family, design.seed,
+                      dataset=DatasetDesign(int(seed), int(index), int(designs), float(val_fraction),
+                                            design_splits(spec)[int(index)]))
 
 
 def design_splits(spec: DatasetSpec) -> list[str]:
@@ -243,8 +263,7 @@ def build_dataset(spec: DatasetSpec, out_dir, make_renderer, progress: ProgressC
         for i, v in track(jobs, total=total, desc=f"synth dataset ({what})", callback=progress):
             if state["i"] != i:
                 close_renderer()
-                family = spec.family_of(i)
-                design = sample_design(fams[family], design_seed(spec, i))
+                design = dataset_design(spec, i)
                 state.update(i=i, design=design, split=splits[i], views=[], renderer=None,
                              plan=view_plan(spec, i, *design.bounding_sphere()), instances=design_instances(design),
                              done=_recorded_views(out / "designs" / f"d{i:05d}.json"))

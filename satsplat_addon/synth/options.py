@@ -58,13 +58,27 @@ def scene_spec_from_options(family: str | None = None, seed: int | None = None, 
                             min_visible: float | None = None, min_size: float | None = None,
                             points_per_frame: int = 1500, scene_seed: int = 0,
                             elevation_amplitude: float = 30.0, yaw_step: float = 5.0,
-                            altitude_km: float = 500.0) -> SceneSpec:
+                            altitude_km: float = 500.0, design_index: int | None = None,
+                            dataset_seed: int | None = None, dataset_designs: int = 100,
+                            dataset_val_fraction: float = 0.2) -> SceneSpec:
     """The scene the options describe (no target options: the DEFAULT scene). ``design``: a JSON
-    file holding a design (a design record, a scene.json, a dataset design record)."""
-    if sum([bool(cad or labels), bool(design), family is not None or seed is not None]) > 1:
-        raise SatSplatError("give one target: --family/--seed (a procedural design), --design FILE, "
-                            "or --cad/--labels (a CAD model)")
-    if cad or labels:
+    file holding a design (a design record, a scene.json, a dataset design record).
+    ``design_index``: design K of the one-family detector dataset ``satsplat synth dataset --family
+    FAMILY --designs dataset_designs --seed dataset_seed --val-fraction dataset_val_fraction``
+    (defaults: the shipped detector's, family known), the very design that dataset rendered."""
+    if dataset_seed is not None and design_index is None:
+        raise SatSplatError("--dataset-seed picks a detector dataset: give the design with --design-index")
+    if design_index is not None and seed is not None:
+        raise SatSplatError("give either --seed (a design seed) or --design-index (a dataset's design), not both")
+    if sum([bool(cad or labels), bool(design), family is not None or seed is not None or design_index is not None]) > 1:
+        raise SatSplatError("give one target: --family/--seed (a procedural design), --family/--design-index "
+                            "(a detector dataset's design), --design FILE, or --cad/--labels (a CAD model)")
+    if design_index is not None:
+        from .dataset import dataset_target
+
+        target = dataset_target("known" if family is None else family, 0 if dataset_seed is None else dataset_seed,
+                                design_index, dataset_designs, dataset_val_fraction)
+    elif cad or labels:
         target = TargetSpec(cad_path=cad or None, labels_path=labels or None)
     elif design:
         target = TargetSpec(design=read_design_file(design))

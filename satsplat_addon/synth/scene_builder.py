@@ -76,8 +76,11 @@ def _target_record(spec: SceneSpec) -> tuple[dict, SpacecraftDesign | None]:
     if t.kind == "design":
         design = sample_design(t.family, t.seed)
         fam = get_family(t.family)
-        return {"kind": "design", "family": t.family, "role": fam.role, "seed": t.seed,
-                "family_settings": fam.to_json(), "design": design.to_json()}, design
+        rec = {"kind": "design", "family": t.family, "role": fam.role, "seed": t.seed,
+               "family_settings": fam.to_json(), "design": design.to_json()}
+        if t.dataset is not None:  # a detector dataset's design: which one, and its split there
+            rec["dataset"] = t.dataset.to_json()
+        return rec, design
     for path, what in ((t.cad_path, "CAD model"), (t.labels_path, "label map")):
         if not Path(path).is_file():
             raise SatSplatError(f"{what} not found", path)

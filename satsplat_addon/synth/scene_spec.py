@@ -22,21 +22,46 @@ DEFAULT_SEED = 6
 
 
 @dataclass(frozen=True)
+class DatasetDesign:
+    """Where a procedural design comes from when it is one of a detector dataset's: design ``index``
+    of ``satsplat synth dataset --family F --designs designs --seed seed --val-fraction val_fraction``
+    (its seed is ``seed * 1_000_000 + index``), and the ``split`` it went to there."""
+
+    seed: int
+    index: int
+    designs: int
+    val_fraction: float
+    split: str
+
+    def to_json(self) -> dict:
+        return {"seed": self.seed, "index": self.index, "designs": self.designs, "val_fraction": self.val_fraction,
+                "split": self.split}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "DatasetDesign":
+        return cls(int(d["seed"]), int(d["index"]), int(d["designs"]), float(d["val_fraction"]), str(d["split"]))
+
+
+@dataclass(frozen=True)
 class TargetSpec:
-    """A procedural design (``family`` + ``seed``), a given design (``design``, e.g. hand-built or
-    read from a scene.json) or a CAD model (``cad_path`` + ``labels_path``)."""
+    """A procedural design (``family`` + ``seed``; ``dataset`` says which design of a detector
+    dataset it is, when it is one), a given design (``design``, e.g. hand-built or read from a
+    scene.json) or a CAD model (``cad_path`` + ``labels_path``)."""
 
     family: str | None = None
     seed: int | None = None
     cad_path: str | None = None
     labels_path: str | None = None
     design: SpacecraftDesign | None = None
+    dataset: DatasetDesign | None = None
 
     def __post_init__(self) -> None:
         sampled = self.family is not None or self.seed is not None
         cad = self.cad_path is not None or self.labels_path is not None
         if sum([sampled, cad, self.design is not None]) > 1:
             raise SatSplatError("a target is one of: a design family + seed, a design, or a CAD model + label map")
+        if self.dataset is not None and not sampled:
+            raise SatSplatError("a dataset's design is a procedural design: give its family and seed")
         if cad and (self.cad_path is None or self.labels_path is None):
             raise SatSplatError("a CAD target needs both the model file and its label map (object name -> class)")
         if not cad and self.design is None:
@@ -49,9 +74,12 @@ class TargetSpec:
         return "cad" if self.cad_path is not None else "design"
 
     def to_json(self) -> dict:
-        return {"kind": self.kind, "family": self.family, "seed": self.seed,
-                "cad_path": self.cad_path, "labels_path": self.labels_path,
-                "design": None if self.design is None else self.design.to_json()}
+        d = {"kind": self.kind, "family": self.family, "seed": self.seed,
+             "cad_path": self.cad_path, "labels_path": self.labels_path,
+             "design": None if self.design is None else self.design.to_json()}
+        if self.dataset is not None:  # recorded only when set: other scenes' records are unchanged
+            d["dataset"] = self.dataset.to_json()
+        return d
 
 
 @dataclass(frozen=True)
@@ -77,12 +105,13 @@ class SceneSpec:
             t = d["target"]
             design = SpacecraftDesign.from_json(t["design"]) if t.get("design") else None
             sampled = design is None
+            dataset = DatasetDesign.from_json(t["dataset"]) if t.get("dataset") else None
             return cls(TargetSpec(t.get("family") if sampled else None, t.get("seed") if sampled else None,
-                                  t.get("cad_path"), t.get("labels_path"), design),
+                                  t.get("cad_path"), t.get("labels_path"), design, dataset),
                        CaptureSpec.from_json(d["capture"]), Lighting.from_json(d["lighting"]),
                        RenderSettings.from_json(d["render"]), LabelRules(**d["labels"]),
                        int(d.get("points_per_frame", 1500)), int(d.get("max_points", 100_000)), int(d.get("seed", 0)))
-        except (KeyError, TypeError) as e:
+        except (KeyError, TypeError, ValueError) as e:
             raise SatSplatError(f"malformed scene spec: {e}") from None
 
 
