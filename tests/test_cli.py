@@ -56,3 +56,23 @@ def test_experiment_quick_setting_runs_on_the_embedded_scene(tmp_path, capsys):
 def test_experiment_refuses_bad_radii(tmp_path, capsys):
     assert main(["experiment", "--radii", "0.1", "-1", "--out", str(tmp_path / "e")]) == 2
     assert "argument --radii: must be a number above 0, got -1" in capsys.readouterr().err
+
+
+def test_experiment_depth_and_search_options_reach_the_setting(tmp_path, monkeypatch, capsys):
+    from satsplat_addon.pipeline import experiment
+
+    seen = {}
+
+    def fake(setting, out, *a, **k):
+        seen["setting"] = setting
+        return experiment.ExperimentResult(setting)
+
+    monkeypatch.setattr(experiment, "run_experiment", fake)
+    base = ["experiment", "--out", str(tmp_path / "e"), "--scenes", str(tmp_path / "s")]
+    assert main(base) == 0
+    assert (seen["setting"].depth, seen["setting"].search) == (False, "grid")
+    assert main(base + ["--depth", "--search", "staged", "--satellites", "known-train", "unknown"]) == 0
+    s = seen["setting"]
+    assert (s.depth, s.search, s.satellites) == (True, "staged", ("known-train", "unknown"))
+    assert main(base + ["--search", "random"]) == 2
+    assert "invalid choice" in capsys.readouterr().err

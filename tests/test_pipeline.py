@@ -215,6 +215,15 @@ def test_registration_through_depth_in_a_run_and_in_the_table(tiny_scene, detect
     chosen = table.row(rig.key, "satsplat").params["chosen"]
     assert set(chosen) == {"group_iou", "fuse_iou", "registration"}
     assert "registration" not in table.row(rig.key, "satsplat-paper").params["chosen"]
+    # the staged search may also take any other option, chosen on validation
+    from satsplat_addon.ensemble import DEPTH_AXES, OPTION_AXES
+
+    staged = tune_and_score(run, "tiny", grid={"group_iou": (0.5,), "fuse_iou": (0.5,)}, search="staged")
+    row = staged.row(rig.key, "satsplat")
+    assert set(row.params["chosen"]) <= {"group_iou", "fuse_iou", "registration"} | set(OPTION_AXES) | set(DEPTH_AXES)
+    assert row.val_map50 >= table.row(rig.key, "satsplat").val_map50 - 1e-12
+    with pytest.raises(SatSplatError, match="search must be one of"):
+        tune_and_score(run, "tiny", search="random")
     # a rig rendered without depth has no geometry, and parameters that need it say so
     plain = run_scene(scene, detector, replace(settings, satsplat=SatSplatParams()), tmp_path / "plain",
                       log=lambda *a: None)

@@ -368,6 +368,13 @@ def test_operator_builds_a_scene(tmp_path):
         assert result == {"FINISHED"}
         scene = json.loads((tmp_path / "op" / "scene.json").read_text())
         assert scene["target"]["family"] == "known" and scene["spec"]["render"]["samples"] == 1
+        # a detector dataset's design: the operator's record is the CLI's (float32 properties rounded)
+        from satsplat_addon.synth.options import scene_spec_from_options
+
+        assert bpy.ops.satsplat.synth_scene(out_dir=str(tmp_path / "ds"), design_index=2, frames=1, width=64,
+                                            height=48, samples=1, denoise=False, points_per_frame=50) == {"FINISHED"}
+        target = json.loads((tmp_path / "ds" / "scene.json").read_text())["spec"]["target"]
+        assert target == scene_spec_from_options(design_index=2).target.to_json()
         with pytest.raises(RuntimeError, match="label map"):  # a CAD model without its label map
             bpy.ops.satsplat.synth_scene(out_dir=str(tmp_path / "bad"), cad_path=str(tmp_path / "none.glb"),
                                          frames=1, width=64, height=48)

@@ -31,7 +31,8 @@ def options_from_operator(op) -> dict:
         seed=None if other or op.seed < 0 else op.seed,
         design_index=None if other or op.design_index < 0 else op.design_index,
         dataset_seed=None if other or op.design_index < 0 else op.dataset_seed,
-        dataset_designs=op.dataset_designs, dataset_val_fraction=op.dataset_val_fraction,
+        # a float property is float32: 0.2 comes back as 0.2000000003 (the CLI's record says 0.2)
+        dataset_designs=op.dataset_designs, dataset_val_fraction=round(op.dataset_val_fraction, 6),
         cad=bpy.path.abspath(op.cad_path) if op.cad_path else None,
         labels=bpy.path.abspath(op.labels_path) if op.labels_path else None,
         design=bpy.path.abspath(op.design_path) if op.design_path else None,
