@@ -22,7 +22,9 @@ Rig: ``--rig`` (circular-equidistant) with ``--m`` cameras per frame at each rad
 the mean camera range), around ``--frames`` evenly spaced frames (``--frame-shift`` moves the
 selection by that many frames, e.g. for a disjoint subset on which to choose the depth settings).
 Renders and labels are cached under ``--cache``. Prints a table (class x radius x method: median
-IoU, fraction >= 0.5, pairs) and writes it as JSON.
+IoU, fraction >= 0.5, pairs) and writes it as JSON (with every pair's IoU unless ``--no-pairs``).
+The depth defaults were chosen on ``--frame-shift 3`` (``results/registration_tuning.json``) and
+reported on the unshifted frames (``results/registration.json``).
 """
 
 from __future__ import annotations
@@ -181,6 +183,7 @@ def main(argv=None) -> int:
     ap.add_argument("--min-alpha", type=float, default=d.depth_min_alpha)
     ap.add_argument("--cache", default=str(ROOT / "out" / "registration_bench"))
     ap.add_argument("--json", default=None, help="write the results here (e.g. results/registration.json)")
+    ap.add_argument("--no-pairs", action="store_true", help="leave every pair's IoU out of the JSON (the summary only)")
     args = ap.parse_args(argv)
 
     from satsplat_addon.gaussians import read_ply
@@ -228,7 +231,9 @@ def main(argv=None) -> int:
         # every pair's IoU, one line per (radius, method, class)
         pairs = [json.dumps({"radius": r, "method": m, "class": c, "iou": [round(x, 4) for x in v["iou"][m][c]]})
                  for r, v in raw.items() for m in v["iou"] for c in CLASS_ORDER]
-        text = json.dumps(record, indent=1)[:-2] + ',\n "pairs": [\n  ' + ",\n  ".join(pairs) + "\n ]\n}\n"
+        text = json.dumps(record, indent=1) + "\n"
+        if not args.no_pairs:
+            text = text[:-3] + ',\n "pairs": [\n  ' + ",\n  ".join(pairs) + "\n ]\n}\n"
         json.loads(text)
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(text)
