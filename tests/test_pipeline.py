@@ -231,7 +231,8 @@ def test_registration_through_depth_in_a_run_and_in_the_table(tiny_scene, detect
     from satsplat_addon.pipeline.stages import load_geometry
 
     with pytest.raises(SatSplatError, match="render the rig with depth"):
-        load_geometry(scene, plain.frames, plain.rig_objects[rig.key], tmp_path / "plain" / "rigs" / rig.key / "renders")
+        load_geometry(scene, plain.frames, plain.rig_objects[rig.key],
+                      tmp_path / "plain" / "rigs" / rig.key / "renders")
     # a rig whose renders show nothing (all depth 0) is refused, not registered into an empty result
     for p in renders_dir.glob("*.depth.npz"):
         np.savez_compressed(p.with_suffix(""), depth=np.zeros((96, 128), np.float32))

@@ -182,7 +182,8 @@ class _Evaluator:
     def __init__(self, method, real_per_frame, renders_per_frame, gt_per_frame, split, geometry, base):
         n = len(real_per_frame)
         if not (len(renders_per_frame) == len(gt_per_frame) == n):
-            raise SatSplatError(f"{n} real frames, {len(renders_per_frame)} render sets, {len(gt_per_frame)} ground truths")
+            raise SatSplatError(f"{n} real frames, {len(renders_per_frame)} render sets, "
+                                f"{len(gt_per_frame)} ground truths")
         if geometry is not None and len(geometry) != n:
             raise SatSplatError(f"{n} real frames but the geometry of {len(geometry)}")
         if max(split.val + split.test) >= n:
