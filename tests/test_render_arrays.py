@@ -132,3 +132,17 @@ def test_a_process_without_torch_writes_the_torch_paths_files(tmp_path):
         assert (tmp_path / "torch" / name).read_bytes() == (tmp_path / "no_torch" / name).read_bytes(), name
     # and each path trusts the other's renders: a rerun with torch renders nothing
     assert render_rig(read_ply(path), cams, tmp_path / "no_torch", background=spec["background"]).rendered == []
+
+
+def test_depth_files_of_the_numpy_model_are_the_torch_models(tmp_path):
+    from satsplat_addon.render.rig_render import depth_name, read_depth
+
+    path = write_ply(tmp_path / "m.ply", satellite_model(3000, seed=6))
+    cams = orbit_cameras(3, radius=9.0, width=64, height=48, f=60.0)
+    render_rig(read_ply_arrays(path), cams, tmp_path / "np", depth=True)
+    render_rig(read_ply(path), cams, tmp_path / "torch", depth=True)
+    for cam in cams:
+        d = read_depth(tmp_path / "np" / depth_name(cam))
+        np.testing.assert_array_equal(d, read_depth(tmp_path / "torch" / depth_name(cam)))
+        assert (d > 0).mean() > 0.05 and np.all(d[d > 0] > 5.0)  # the model sits about 9 m away
+    assert render_rig(read_ply(path), cams, tmp_path / "np", depth=True).rendered == []

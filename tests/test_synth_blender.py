@@ -110,6 +110,23 @@ def test_labels_match_projected_silhouettes(hand_renderer):
     assert labels["half"].visible_px == int((frame.index == r.instances[4].index).sum())
 
 
+def test_mask_only_views_are_labelled_as_the_frames_are(hand_renderer):
+    """label_views (the object-index pass alone, e.g. for rig cameras) gives a frame's labels exactly."""
+    from satsplat_addon.synth.frame_labels import label_views
+
+    design, r = hand_renderer
+    cams = [camera_at((6.0, 0.0, 0.6)), camera_at((0.5, 6.0, 1.0))]
+    rules = LabelRules(0.25, 3)
+    views = label_views(r, cams, rules)
+    for cam, labs in zip(cams, views):
+        frame = r.render(cam, Lighting())
+        assert labs == label_frame(frame, cam, r.instances, r.triangles(), rules)
+        np.testing.assert_array_equal(r.render_mask(cam).index, frame.index)
+    assert [lab.box for lab in views[0]] != [lab.box for lab in views[1]]  # two views, two sets of boxes
+    with pytest.raises(SatSplatError, match="render settings"):
+        r.render_mask(Camera(50, 50, 16, 16, 32, 32, np.eye(3), np.array([0, 0, 6.0]), "small.png"))
+
+
 def test_occluded_below_threshold_is_dropped(hand_renderer):
     design, r = hand_renderer
     cam = camera_at((6.0, 0.0, 0.6))
@@ -351,6 +368,13 @@ def test_operator_builds_a_scene(tmp_path):
         assert result == {"FINISHED"}
         scene = json.loads((tmp_path / "op" / "scene.json").read_text())
         assert scene["target"]["family"] == "known" and scene["spec"]["render"]["samples"] == 1
+        # a detector dataset's design: the operator's record is the CLI's (float32 properties rounded)
+        from satsplat_addon.synth.options import scene_spec_from_options
+
+        assert bpy.ops.satsplat.synth_scene(out_dir=str(tmp_path / "ds"), design_index=2, frames=1, width=64,
+                                            height=48, samples=1, denoise=False, points_per_frame=50) == {"FINISHED"}
+        target = json.loads((tmp_path / "ds" / "scene.json").read_text())["spec"]["target"]
+        assert target == scene_spec_from_options(design_index=2).target.to_json()
         with pytest.raises(RuntimeError, match="label map"):  # a CAD model without its label map
             bpy.ops.satsplat.synth_scene(out_dir=str(tmp_path / "bad"), cad_path=str(tmp_path / "none.glb"),
                                          frames=1, width=64, height=48)

@@ -60,6 +60,13 @@ class ArrayRender:
     alpha: np.ndarray
     depth: np.ndarray
 
+    @property
+    def expected_depth(self) -> np.ndarray:
+        """Depth of the blended surface, ``depth / alpha`` (0 where alpha is 0), as
+        ``RenderOutput.expected_depth`` computes it."""
+        return np.where(self.alpha > 0, self.depth / np.maximum(self.alpha, self.alpha.dtype.type(1e-12)),
+                        self.alpha.dtype.type(0))
+
 
 def render_arrays(model, camera: Camera, background=(0.0, 0.0, 0.0), sh_degree: int | None = None) -> ArrayRender:
     """Render a :class:`~..gaussians.arrays.GaussianArrays` from ``camera`` on the compiled CPU
