@@ -4,6 +4,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.satsplat-installed
+# the demo needs the core only (no bpy, no pytest): a first `make demo` installs less
+CORE   := $(VENV)/.satsplat-core
 # Elsewhere than this machine, a CPU torch needs e.g. TORCH_PIP_ARGS="--index-url https://download.pytorch.org/whl/cpu"
 TORCH_PIP_ARGS ?=
 OUT    ?= out/demo
@@ -12,7 +14,7 @@ export OMP_WAIT_POLICY ?= PASSIVE
 
 .PHONY: demo test test-reference bench clean-venv train-env
 
-demo: $(STAMP)
+demo: $(CORE)
 	$(BIN)/satsplat demo --out $(OUT)
 
 test: $(STAMP)
@@ -28,10 +30,15 @@ $(REF)/.satsplat-installed: constraints/reference.txt
 	$(BIN)/python -m pip install -q --no-deps --upgrade --target $(REF) -r constraints/reference.txt
 	touch $@
 
-$(STAMP): pyproject.toml constraints/core.txt
+$(CORE): pyproject.toml constraints/core.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c constraints/core.txt $(TORCH_PIP_ARGS) torch==2.13.0
+	$(BIN)/python -m pip install -q -c constraints/core.txt -e .
+	touch $(CORE)
+
+# the tests also need pytest and the bpy module (synthetic scenes, the operators)
+$(STAMP): $(CORE)
 	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev,blender]'
 	touch $(STAMP)
 
