@@ -10,12 +10,13 @@ def register(sub) -> None:
 
     d = SfmOptions()
     p = sub.add_parser("sfm", help="estimate camera poses from images alone (pycolmap SfM, CPU)",
-                       description="Features (corners or KLT tracks along the ordered orbit, or SIFT), matching and "
-                                   "mapping "
-                                   "with pycolmap. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
+                       description="Tracks along the ordered orbit (corners joined by direct optical flow; or "
+                                   "corners, KLT tracks, SIFT), then the orbit mapper (PnP growth along the orbit, "
+                                   "loop closure, bundle adjustment; when the intrinsics are known) or pycolmap's "
+                                   "mappers. Writes OUT/images, OUT/sparse/0 (COLMAP text), "
                                    "OUT/transforms.json and OUT/sfm_report.json (registration, reprojection error, "
                                    "track lengths, and pose errors when the true poses are known), ready for "
-                                   "`satsplat train --scene OUT`. About a minute for 84 images at 320x240. Exits 2, "
+                                   "`satsplat train --scene OUT`. One to two minutes for 84 images at 320x240. Exits 2, "
                                    "after writing the largest model, when images stay unregistered.")
     p.add_argument("--images", required=True, help="folder of images (an orbit, in order of capture)")
     p.add_argument("--out", required=True, help="output scene folder")
@@ -31,13 +32,13 @@ def register(sub) -> None:
                         "ignores distortion)")
     g = p.add_argument_group("features and matching")
     g.add_argument("--features", default=d.features, choices=FEATURES,
-                   help="corners (default): corners detected in every frame joined by optical flow (the most "
-                        "accurate); tracks: KLT tracks through the ordered frames (registers the most images, less "
-                        "accurately); sift")
+                   help="flow (default): corners flowed directly to --window neighbours on each side, joined into "
+                        "long tracks; corners: corners joined by flow where detected in both frames; tracks: KLT "
+                        "tracks through the ordered frames; sift")
     g.add_argument("--matcher", default=None, choices=MATCHERS,
                    help="orbit: each frame with the next --window frames, wrapping around (default); sequential or "
                         "exhaustive: COLMAP's (SIFT only)")
-    g.add_argument("--window", type=integer(1, 1000, "frames"), default=d.window, help="orbit pairs: neighbours matched per image")
+    g.add_argument("--window", type=integer(1, 1000, "frames"), default=d.window, help="orbit pairs: neighbours matched per image (flow: on each side)")
     g.add_argument("--track-length", type=integer(0, 100_000, "frames"), default=d.track_length,
                    help="tracks: cut a track after this many frames (0: never; long tracks of sliding points bend "
                         "the model)")
@@ -51,10 +52,15 @@ def register(sub) -> None:
     g.add_argument("--peak-threshold", type=positive, default=d.peak_threshold,
                    help="SIFT peak threshold (lower finds more features in dark images; COLMAP: 0.0067)")
     g = p.add_argument_group("mapping")
-    g.add_argument("--mapper", default=d.mapper, choices=MAPPERS)
+    g.add_argument("--mapper", default=d.mapper, choices=MAPPERS,
+                   help="auto (default): orbit when the intrinsics are known and --features flow, else incremental; "
+                        "orbit: this project's mapper for an ordered orbit (fixed intrinsics, loop closure); "
+                        "incremental / global: pycolmap's")
     g.add_argument("--pixel-error", type=positive, default=d.pixel_error,
-                   help="reprojection error (px at the input size) for triangulation and filtering")
-    g.add_argument("--min-inliers", type=integer(3, 100_000, "inliers"), default=d.min_inliers, help="2D-3D inliers to register an image")
+                   help="pycolmap mappers: reprojection error (px at the input size) for triangulation and "
+                        "filtering (the orbit mapper: 2 px while growing, 1 px at the end)")
+    g.add_argument("--min-inliers", type=integer(3, 100_000, "inliers"), default=d.min_inliers,
+                   help="2D-3D inliers to register an image (default: 10 orbit mapper, 15 incremental)")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")

@@ -18,20 +18,22 @@ Choices, each measured on the default scene (docs/sfm.md):
   nearly black) and the empty background is masked (pixels darker than ``background`` on all
   channels, grown by 2 px), so that nothing is detected in the renderer's faint background
   noise, which otherwise matches as a static "watermark" and wrecks the geometry;
-- ``features="corners"`` (default): corners detected in every frame, joined by optical flow to
-  the next ``window`` frames and across the wrap-around (:mod:`.sfm_tracks`): ~2x SIFT's matches,
-  the most accurate front end measured. ``features="tracks"``: KLT tracks through the ordered
-  orbit, cut every ``track_length`` frames: the only front end that registered the whole default
-  orbit (84 of 84), but 3x less accurately (2.5 % median centre error against 0.86 %); the
-  accuracy of the default is preferred, since a partial result is reported loudly and bad poses
-  are not.
-  ``features="sift"``: SIFT with a low peak threshold, matched over the same orbit pairs
-  (``matcher="orbit"``) or COLMAP's sequential / exhaustive matching;
+- ``features="flow"`` (default): every frame's corners flowed directly to its ``window`` neighbours
+  on each side with a small LK window and a strict forward-backward check, joined into long tracks
+  where they land on a detected corner, kept as the track's observation where they do not (dark
+  frames) (:func:`.sfm_tracks.flow_tracks`);
+  ``features="corners"``: corners joined by flow only where detected in both frames (the previous
+  default); ``features="tracks"``: KLT tracks through the ordered orbit, cut every
+  ``track_length`` frames; ``features="sift"``: SIFT matched over the orbit pairs or COLMAP's
+  sequential / exhaustive matching;
+- ``mapper="auto"`` (default): the orbit mapper (:mod:`.sfm_orbit`: PnP growth along the ordered
+  orbit, explicit loop closure, numpy bundle adjustment with the camera fixed) when the intrinsics
+  are known and the features are ``flow``, COLMAP's incremental mapper otherwise;
 - ``upscale``: features found on enlarged copies (intrinsics scaled, and scaled back after);
 - pixel thresholds suited to 320x240 (COLMAP's defaults are for megapixel images): RANSAC 1 px,
   triangulation / filtering ``pixel_error`` (1.5 px), absolute pose 2x that, all at the input
   resolution;
-- ``mapper="incremental"`` (default) or ``"global"`` (GLOMAP, measured worse here).
+- ``mapper="incremental"`` or ``"global"`` (GLOMAP, measured worse here): pycolmap's.
 """
 
 from __future__ import annotations
@@ -50,8 +52,8 @@ from .sfm_report import SfmReport, compare_to_truth, track_stats
 from .types import PoseSet
 
 MATCHERS = ("orbit", "sequential", "exhaustive")
-FEATURES = ("corners", "tracks", "sift")
-MAPPERS = ("incremental", "global")
+FEATURES = ("flow", "corners", "tracks", "sift")
+MAPPERS = ("auto", "orbit", "incremental", "global")
 STEPS = 4
 
 
@@ -76,9 +78,9 @@ class SfmResult:
 
 @dataclass(frozen=True)
 class SfmOptions:
-    features: str = "corners"
+    features: str = "flow"
     matcher: str = "orbit"
-    window: int = 6  # orbit pairs: each frame with the next `window` (wrapping around)
+    window: int = 8  # orbit pairs: each frame with the next `window` (wrapping around); flow: on each side
     track_length: int = 6  # tracks: a track continues under a new id after this many frames (0: never)
     closed: bool = True  # the orbit's last frame neighbours its first
     camera_model: str = "PINHOLE"
@@ -92,8 +94,8 @@ class SfmOptions:
     overlap: int = 12  # sequential matcher
     pixel_error: float = 1.5
     ransac_px: float = 1.0
-    mapper: str = "incremental"
-    min_inliers: int = 15  # to register an image
+    mapper: str = "auto"
+    min_inliers: int | None = None  # 2D-3D inliers to register an image (None: 10 orbit, 15 incremental)
     priors: str | None = None  # pose-prior file
     threads: int = -1
     seed: int = 0
@@ -112,6 +114,20 @@ class SfmOptions:
             raise SatSplatError(f"--gamma must be between 0.1 and 3, got {self.gamma}")
         if self.window < 1:
             raise SatSplatError(f"--window must be at least 1, got {self.window}")
+        if self.mapper == "orbit" and self.features != "flow":
+            raise SatSplatError(f"--mapper orbit maps --features flow tracks, not {self.features}")
+        if self.mapper == "orbit" and self.intrinsics is None:
+            raise SatSplatError("--mapper orbit needs the camera's intrinsics (--intrinsics FILE, --camera-params "
+                                "fx,fy,cx,cy or --focal F); without them use --mapper incremental")
+        if self.mapper == "orbit" and self.refine_intrinsics:
+            raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
+                                "incremental or global")
+
+    def resolved_mapper(self) -> str:
+        if self.mapper != "auto":
+            return self.mapper
+        return "orbit" if self.features == "flow" and self.intrinsics is not None and not self.refine_intrinsics \
+            else "incremental"
 
 
 def _pycolmap():
@@ -239,13 +255,91 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
     use_mask_dir = opts.background >= 0 and opts.features == "sift"
     grays, masks = _prepare(ims, names, opts, work / "images", work / "masks" if use_mask_dir else None)
     step(1)
+    mapper = opts.resolved_mapper()
+    obs = None
+    if opts.features == "flow":
+        from .sfm_tracks import flow_tracks
+
+        track, frame, xy = flow_tracks(grays, masks, window=opts.window, closed=opts.closed,
+                                       max_corners=opts.max_features, min_distance=2.0 * s, fb_px=0.3 * s,
+                                       snap_px=1.0 * s)
+        obs = (track, frame, (xy + 0.5) / s)  # COLMAP pixels of the input images
+        step(2)
+    if mapper == "orbit":
+        model = _map_orbit(obs, names, intr, width, height, opts, images)
+        step(3)
+        cams, xyz, rgb = _orbit_outputs(model, obs, names, intr, width, height, ims)
+        result = _write_outputs(cams, xyz, rgb, images, out, names)
+        inl = model.inlier & model.registered[obs[1]] & model.triangulated[obs[0]]
+        from .sfm_geometry import reprojection_errors
+
+        err, _ = reprojection_errors(np.array(intr.K), model.R, model.t, model.X[obs[0][inl]], obs[1][inl],
+                                     obs[2][inl])
+        tl = track_stats(np.bincount(obs[0][inl])[np.unique(obs[0][inl])])
+        models = [result.registered]
+        reproj = float(err.mean()) if len(err) else 0.0
+        mapping = {"mapper": "orbit", **model.log}
+        if priors is not None:
+            mapping["priors_alignment"] = _align_to_priors(result, priors, out, images)
+            result = _reload(out, images, names, result)
+    else:
+        maps = _colmap_models(pycolmap, db_path, work, images, names, grays, masks, obs, opts, intr, refine, priors,
+                              width, height, s, step)
+        step(3)
+        if not maps:
+            raise SatSplatError("structure from motion registered no images: too few features or matches (give the "
+                                "known intrinsics with --intrinsics/--camera-params, try --upscale 2 or --features "
+                                "sift)", images)
+        ranked = sorted(maps.values(), key=lambda r: r.num_reg_images(), reverse=True)
+        rec = ranked[0]
+        if rec.num_reg_images() < 3:
+            raise SatSplatError(f"structure from motion registered only {rec.num_reg_images()} images together: too "
+                                "few matches between neighbouring frames", images)
+        raw = work / "model"
+        raw.mkdir()
+        rec.write_text(str(raw))
+        result = _write_scene(raw, images, out, names, s, width, height, opts.gamma)
+        tl = track_stats(p.track.length() for p in rec.points3D.values())
+        models = [r.num_reg_images() for r in ranked]
+        reproj = float(rec.compute_mean_reprojection_error()) / s
+        mapping = {"mapper": mapper}
+    report = SfmReport(
+        images=len(names), registered=result.registered, unregistered=list(result.unregistered),
+        models=models, points=result.points, mean_reprojection_error_px=reproj,
+        track_length_mean=tl[0], track_length_median=tl[1], track_length_max=tl[2],
+        seconds=round(time.time() - t0, 1), settings=_settings(opts, intr, refine, mapper),
+        priors=None if priors is None else priors.source, mapping=mapping)
+    if truth_poses is not None:
+        report.truth = str(truth_poses.source)
+        try:
+            report.errors = compare_to_truth(result.poses, truth_poses)
+        except SatSplatError as e:  # the model stands; say why it was not compared
+            report.truth = f"{truth_poses.source} (not compared: {e})"
+    report.write(out)
+    result = SfmResult(result.poses, result.registered, result.images, result.unregistered, result.points, out,
+                       report)
+    step(4)
+    if result.unregistered and not allow_partial:
+        split = (f"the orbit split into {len(models)} models ({', '.join(str(k) for k in models)} images) that share "
+                 "no image and cannot be merged; " if len(models) > 1 else "")
+        raise SfmIncomplete(
+            f"registered {result.registered} of {result.images} images: {split}the largest model is in {out} and "
+            f"{out / 'sfm_report.json'} lists the {len(result.unregistered)} unregistered images. To register more, "
+            "give the camera's intrinsics (--intrinsics FILE or --camera-params fx,fy,cx,cy), add frames between "
+            "the weak ones, or pose priors (--priors); or accept it with --allow-partial", result)
+    return result
+
+
+def _colmap_models(pycolmap, db_path: Path, work: Path, images: Path, names, grays, masks, obs, opts: SfmOptions,
+                   intr, refine: bool, priors, width: int, height: int, s: float, step) -> dict:
+    """Features into pycolmap's database, matched and verified, then its incremental or global mapper."""
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = opts.camera_model
     if intr is not None:
         if opts.camera_model != "PINHOLE":
             raise SatSplatError("known intrinsics (fx, fy, cx, cy) go with --camera-model PINHOLE")
         reader.camera_params = ",".join(repr(v) for v in intr.scaled(s))
-    if use_mask_dir:
+    if opts.background >= 0 and opts.features == "sift":
         reader.mask_path = work / "masks"
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.max_image_size = max(width, height) * int(np.ceil(s)) + 1
@@ -262,7 +356,10 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
             from .sfm_tracks import orbit_pairs
 
             pair_list = orbit_pairs(len(names), opts.window, opts.closed)
-        if opts.features != "sift":
+        if opts.features == "flow":
+            _write_flow_tracks(pycolmap, db_path, names, obs, s, pair_list, work / "pairs.txt")
+            pycolmap.verify_matches(db_path, work / "pairs.txt", verification)
+        elif opts.features != "sift":
             _write_tracks(pycolmap, db_path, names, grays, masks, pair_list, opts, work / "pairs.txt")
             step(2)
             pycolmap.verify_matches(db_path, work / "pairs.txt", verification)
@@ -287,53 +384,105 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
             step(2)
         if priors is not None:
             _write_priors(pycolmap, db_path, priors)
-        maps = _map(pycolmap, db_path, work, opts, refine, priors is not None)
+        return _map(pycolmap, db_path, work, opts, refine, priors is not None)
     except (RuntimeError, ValueError) as e:
         raise SatSplatError(f"pycolmap failed: {e}", images) from None
-    step(3)
-    if not maps:
-        raise SatSplatError("structure from motion registered no images: too few features or matches (give the "
-                            "known intrinsics with --intrinsics/--camera-params, try --upscale 2 or --features sift)",
-                            images)
-    ranked = sorted(maps.values(), key=lambda r: r.num_reg_images(), reverse=True)
-    rec = ranked[0]
-    if rec.num_reg_images() < 3:
-        raise SatSplatError(f"structure from motion registered only {rec.num_reg_images()} images together: too few "
-                            "matches between neighbouring frames", images)
-    raw = work / "model"
-    raw.mkdir()
-    rec.write_text(str(raw))
-    result = _write_scene(raw, images, out, names, s, width, height, opts.gamma)
-    tl = track_stats(p.track.length() for p in rec.points3D.values())
-    report = SfmReport(
-        images=len(names), registered=result.registered, unregistered=list(result.unregistered),
-        models=[r.num_reg_images() for r in ranked], points=result.points,
-        mean_reprojection_error_px=float(rec.compute_mean_reprojection_error()) / s,
-        track_length_mean=tl[0], track_length_median=tl[1], track_length_max=tl[2],
-        seconds=round(time.time() - t0, 1), settings=_settings(opts, intr, refine),
-        priors=None if priors is None else priors.source)
-    if truth_poses is not None:
-        report.truth = str(truth_poses.source)
-        try:
-            report.errors = compare_to_truth(result.poses, truth_poses)
-        except SatSplatError as e:  # the model stands; say why it was not compared
-            report.truth = f"{truth_poses.source} (not compared: {e})"
-    report.write(out)
-    result = SfmResult(result.poses, result.registered, result.images, result.unregistered, result.points, out,
-                       report)
-    step(4)
-    if result.unregistered and not allow_partial:
-        split = (f"the orbit split into {len(ranked)} models ({', '.join(str(r.num_reg_images()) for r in ranked)} "
-                 "images) that share no image and cannot be merged; " if len(ranked) > 1 else "")
-        raise SfmIncomplete(
-            f"registered {result.registered} of {result.images} images: {split}the largest model is in {out} and "
-            f"{out / 'sfm_report.json'} lists the {len(result.unregistered)} unregistered images. To register more, "
-            "give the camera's intrinsics (--intrinsics FILE or --camera-params fx,fy,cx,cy), add frames between "
-            "the weak ones, or pose priors (--priors); or accept it with --allow-partial", result)
-    return result
 
 
-def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
+def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, images: Path):
+    from .sfm_orbit import map_orbit
+
+    track, frame, xy = obs
+    if len(track) == 0:
+        raise SatSplatError("structure from motion found no features to track (images of empty space?)", images)
+    K = np.array(intr.K)
+    model = map_orbit(track, frame, xy, K, len(names), width, height, closed=opts.closed,
+                      min_inliers=opts.min_inliers or 10, window=opts.window)
+    if model.registered.sum() < 3:
+        raise SatSplatError(f"structure from motion registered only {int(model.registered.sum())} images together: "
+                            "too few matches between neighbouring frames", images)
+    return model
+
+
+def _orbit_outputs(model, obs, names, intr, width: int, height: int, ims):
+    """Cameras of the registered frames, and the points with the mean colour of their observations."""
+    from ..cameras import Camera
+
+    track, frame, xy = obs
+    like = Camera(intr.fx, intr.fy, intr.cx, intr.cy, width, height)
+    cams = [like.with_pose(model.R[f], model.t[f], name=names[f]) for f in np.nonzero(model.registered)[0]]
+    use = model.inlier & model.registered[frame] & model.triangulated[track]
+    keep = np.unique(track[use])
+    xi = np.clip(np.floor(xy[use, 0]).astype(int), 0, width - 1)
+    yi = np.clip(np.floor(xy[use, 1]).astype(int), 0, height - 1)
+    bgr = np.stack([ims[f][y, x] for f, x, y in zip(frame[use], xi, yi)]).astype(np.float64) if use.any() \
+        else np.zeros((0, 3))
+    rank = np.searchsorted(keep, track[use])
+    total = np.zeros((len(keep), 3))
+    np.add.at(total, rank, bgr)
+    rgb = (total / np.maximum(np.bincount(rank, minlength=len(keep)), 1)[:, None])[:, ::-1]
+    return cams, model.X[keep], np.clip(rgb.round(), 0, 255).astype(np.uint8)
+
+
+def _align_to_priors(result: "SfmResult", priors, out: Path, images: Path) -> dict:
+    """Move the orbit model into the priors' frame (a least-squares similarity of the centres)."""
+    from dataclasses import replace
+
+    from .colmap_model import write_colmap_text
+    from .sfm_report import umeyama
+    from .transforms_json import write_transforms_json
+
+    ref = dict(zip(priors.names, priors.positions))
+    cams = [c for c in result.poses.cameras if c.name in ref]
+    if len(cams) < 3:
+        return {"aligned": False, "reason": f"only {len(cams)} registered images have a prior"}
+    s, Q, u = umeyama(np.array([c.center for c in cams]), np.array([ref[c.name] for c in cams]))
+    moved = [replace(c, R=c.R @ Q.T, t=s * c.t - c.R @ Q.T @ u) for c in result.poses.cameras]
+    xyz = result.poses.points_xyz
+    write_colmap_text(out / "sparse" / "0", moved, None if xyz is None else s * xyz @ Q.T + u,
+                      result.poses.points_rgb)
+    write_transforms_json(out / "transforms.json", moved)
+    return {"aligned": True, "scale": float(s), "images": len(cams)}
+
+
+def _reload(out: Path, images: Path, names, result: "SfmResult") -> "SfmResult":
+    from .loader import read_colmap
+
+    final = read_colmap(out / "sparse" / "0", image_dir=out / "images")
+    return SfmResult(final, result.registered, result.images, result.unregistered, result.points, out)
+
+
+def _write_flow_tracks(pycolmap, db_path: Path, names, obs, s: float, pairs, pairs_file: Path) -> None:
+    """Flow tracks as keypoints (one per observation) and matches (the tracks two orbit neighbours share)."""
+    track, frame, xy = obs
+    db = pycolmap.Database.open(db_path)
+    try:
+        img_ids = {im.name: im.image_id for im in db.read_all_images()}
+        db.clear_keypoints()
+        db.clear_descriptors()
+        db.clear_matches()
+        db.clear_two_view_geometries()
+        per_frame = [np.nonzero(frame == f)[0] for f in range(len(names))]
+        for n, idx in zip(names, per_frame):
+            db.write_keypoints(img_ids[n], (xy[idx] * s).astype(np.float32))
+        written = []
+        for i, j in pairs:
+            _, a, b = np.intersect1d(track[per_frame[i]], track[per_frame[j]], assume_unique=True,
+                                     return_indices=True)
+            if len(a) < 8:
+                continue
+            m = np.stack([a, b], 1)
+            ia, ib = img_ids[names[i]], img_ids[names[j]]
+            if ia > ib:
+                ia, ib, m = ib, ia, m[:, ::-1]
+            db.write_matches(ia, ib, np.ascontiguousarray(m, dtype=np.uint32))
+            written.append((names[i], names[j]))
+    finally:
+        db.close()
+    pairs_file.write_text("".join(f"{x} {y}\n" for x, y in written))
+
+
+def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: str) -> dict:
     d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model",
                                        "upscale", "gamma",
                                        "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
@@ -341,6 +490,7 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool) -> dict:
     d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
     d["intrinsics_source"] = None if intr is None else intr.source
     d["refine_intrinsics"] = refine
+    d["mapper_used"] = mapper
     return d
 
 
@@ -413,7 +563,7 @@ def _map(pycolmap, db_path: Path, work: Path, opts: SfmOptions, refine: bool, us
     o.min_num_matches = 10
     o.mapper.init_min_num_inliers = 40
     o.mapper.init_min_tri_angle = 8.0
-    o.mapper.abs_pose_min_num_inliers = opts.min_inliers
+    o.mapper.abs_pose_min_num_inliers = opts.min_inliers or 15
     o.mapper.init_max_error = px
     o.mapper.filter_max_reproj_error = px
     o.mapper.abs_pose_max_error = 2 * px
@@ -437,22 +587,29 @@ def _write_scene(raw: Path, images: Path, out: Path, names: list[str], scale: fl
                  height: int, gamma: float) -> SfmResult:
     from dataclasses import replace
 
-    from .colmap_model import write_colmap_text
     from .loader import read_colmap
-    from .transforms_json import write_transforms_json
 
     poses = read_colmap(raw, image_dir=images)
     cams = tuple(replace(c, fx=c.fx / scale, fy=c.fy / scale, cx=c.cx / scale, cy=c.cy / scale, width=width,
                          height=height) for c in poses.cameras)
+    rgb = poses.points_rgb
+    if rgb is not None and gamma != 1:  # the points took their colours from the brightened copies
+        rgb = (255.0 * (rgb / 255.0) ** (1.0 / gamma)).round().astype(np.uint8)
+    return _write_outputs(cams, poses.points_xyz, rgb, images, out, names)
+
+
+def _write_outputs(cams, xyz, rgb, images: Path, out: Path, names: list[str]) -> SfmResult:
+    """``out/images`` (copied), ``out/sparse/0`` and ``out/transforms.json`` for the registered cameras."""
+    from .colmap_model import write_colmap_text
+    from .loader import read_colmap
+    from .transforms_json import write_transforms_json
+
     img_out = out / "images"
     if img_out.resolve() != images.resolve():
         img_out.mkdir(parents=True, exist_ok=True)
         for cam in cams:
             shutil.copy2(images / cam.name, img_out / cam.name)
-    rgb = poses.points_rgb
-    if rgb is not None and gamma != 1:  # the points took their colours from the brightened copies
-        rgb = (255.0 * (rgb / 255.0) ** (1.0 / gamma)).round().astype(np.uint8)
-    write_colmap_text(out / "sparse" / "0", cams, poses.points_xyz, rgb)
+    write_colmap_text(out / "sparse" / "0", cams, xyz, rgb)
     write_transforms_json(out / "transforms.json", cams)
     registered = {c.name for c in cams}
     final = read_colmap(out / "sparse" / "0", image_dir=img_out)

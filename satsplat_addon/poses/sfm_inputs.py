@@ -46,6 +46,10 @@ class Intrinsics:
                                 "images: give cx, cy in pixels of these images")
         return Intrinsics(self.fx, self.fy, self.cx, self.cy, width, height, self.source)
 
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
     def scaled(self, s: float) -> tuple[float, float, float, float]:
         return self.fx * s, self.fy * s, self.cx * s, self.cy * s
 

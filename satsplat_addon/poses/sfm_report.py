@@ -101,6 +101,7 @@ class SfmReport:
     truth: str | None = None
     errors: TruthErrors | None = None
     priors: str | None = None
+    mapping: dict | None = None  # the mapper's own account (orbit mapper: seed, loop closure, dropped frames)
 
     def to_json(self) -> str:
         import json
@@ -116,6 +117,10 @@ class SfmReport:
                  + f", {self.points} points, mean reprojection error {self.mean_reprojection_error_px:.3f} px, "
                    f"track length mean {self.track_length_mean:.2f} / max {self.track_length_max}, "
                    f"{self.seconds:.0f} s"]
+        closure = (self.mapping or {}).get("loop_closure")
+        if closure and closure.get("closed"):
+            lines[0] += (f"; loop closed ({closure['common_tracks']} tracks seen at both ends, drift "
+                         f"{closure['rotation_deg']:.2f} deg, scale {closure['scale']:.4f})")
         if self.errors is not None:
             e = self.errors
             lines.append(f"against the true poses ({e.compared} images, similarity-aligned): centre error median "

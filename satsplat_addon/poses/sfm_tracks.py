@@ -126,3 +126,113 @@ def common_tracks(ids_i: np.ndarray, ids_j: np.ndarray) -> np.ndarray:
     """(M, 2) keypoint index pairs of the tracks seen in both frames."""
     _, a, b = np.intersect1d(ids_i, ids_j, assume_unique=True, return_indices=True)
     return np.stack([a, b], 1).astype(np.int64)
+
+
+def flow_tracks(grays: list[np.ndarray], masks: list[np.ndarray | None], window: int = 8, closed: bool = True,
+                max_corners: int = 3000, min_distance: float = 2.0, quality: float = 1e-4, lk_window: int = 7,
+                fb_px: float = 0.3, snap_px: float = 1.0, levels: int = 3):
+    """Tracks through an ordered orbit: corners joined by direct flow from each frame to its neighbours.
+
+    Every frame's corners are flowed *directly* (not chained) to each of the next and previous
+    ``window`` frames (the previous frame's result as the starting guess), with a small LK window
+    (``lk_window``: less mixing of depths than 21 px) and a strict forward-backward check
+    (``fb_px``). A flowed corner that lands within ``snap_px`` of a corner detected in the other
+    frame joins the two corners' tracks (connected components over all frames: long tracks); one
+    that does not adds its flowed position to its track as that frame's observation (a dark frame
+    where the corner is not detected again still sees the track). A track with two detected corners
+    in one frame is dropped in that frame; of several flowed positions the one from the nearest
+    frame is kept.
+
+    Returns ``(track, frame, xy)``: one row per observation, ``xy`` in OpenCV pixel coordinates
+    (pixel centres at integers), tracks numbered 0.. with at least two observations each.
+    """
+    import cv2
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(grays)
+    lk = dict(winSize=(lk_window, lk_window), maxLevel=levels,
+              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+    kps = [detect_corners(g, m, max_corners, min_distance, quality) for g, m in zip(grays, masks)]
+    off = np.cumsum([0] + [len(k) for k in kps])
+    edges_a, edges_b = [], []
+    v_node, v_frame, v_xy, v_dist = [], [], [], []
+    window = max(1, min(int(window), n - 1))
+    for i in range(n):
+        k = kps[i]
+        if len(k) == 0:
+            continue
+        h, w = grays[i].shape
+        for sign in (1, -1):
+            alive = np.arange(len(k))
+            guess = k.copy()
+            for d in range(1, window + 1):
+                j = i + sign * d
+                if not closed and not 0 <= j < n:
+                    break
+                j %= n
+                if j == i or len(alive) == 0:
+                    break
+                p0 = k[alive].reshape(-1, 1, 2)
+                q, st, _ = cv2.calcOpticalFlowPyrLK(grays[i], grays[j], p0, guess[alive].reshape(-1, 1, 2).copy(),
+                                                    flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+                b, st2, _ = cv2.calcOpticalFlowPyrLK(grays[j], grays[i], q, p0.copy(),
+                                                     flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+                q, b = q.reshape(-1, 2), b.reshape(-1, 2)
+                ok = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm(b - k[alive], axis=1) < fb_px)
+                ok &= (q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] <= h - 1)
+                if masks[j] is not None:
+                    xi = np.clip(q[:, 0].round().astype(int), 0, w - 1)
+                    yi = np.clip(q[:, 1].round().astype(int), 0, h - 1)
+                    ok &= masks[j][yi, xi] > 0
+                alive, q = alive[ok], q[ok]
+                guess[alive] = q
+                if len(alive) == 0:
+                    break
+                kj = kps[j]
+                near = np.zeros(len(q), bool)
+                if len(kj):
+                    d2 = ((q[:, None, :] - kj[None]) ** 2).sum(2)
+                    nn = d2.argmin(1)
+                    near = d2[np.arange(len(nn)), nn] < snap_px ** 2
+                    edges_a.append(off[i] + alive[near])
+                    edges_b.append(off[j] + nn[near])
+                v_node.append(off[i] + alive[~near])
+                v_frame.append(np.full((~near).sum(), j))
+                v_xy.append(q[~near])
+                v_dist.append(np.full((~near).sum(), d))
+    total = int(off[-1])
+    if total == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
+    ea = np.concatenate(edges_a) if edges_a else np.zeros(0, np.int64)
+    eb = np.concatenate(edges_b) if edges_b else np.zeros(0, np.int64)
+    graph = coo_matrix((np.ones(len(ea)), (ea, eb)), shape=(total, total))
+    _, label = connected_components(graph, directed=False)
+    det_frame = np.repeat(np.arange(n), [len(k) for k in kps])
+    det_xy = np.concatenate([k for k in kps if len(k)]).astype(np.float64)
+    # detected observations; a track with two corners in one frame loses that frame
+    key = label.astype(np.int64) * n + det_frame
+    uk, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    single = cnt[inv] == 1
+    conflict = uk[cnt > 1]
+    obs_key = [key[single]]
+    obs_xy = [det_xy[single]]
+    if v_node:
+        vn, vf = np.concatenate(v_node), np.concatenate(v_frame)
+        vxy, vd = np.concatenate(v_xy), np.concatenate(v_dist)
+        vkey = label[vn].astype(np.int64) * n + vf
+        keep = ~np.isin(vkey, key[single]) & ~np.isin(vkey, conflict)
+        vkey, vxy, vd = vkey[keep], vxy[keep], vd[keep]
+        order = np.lexsort((vd, vkey))  # per (track, frame): the flow from the nearest frame
+        vkey, vxy = vkey[order], vxy[order]
+        _, first = np.unique(vkey, return_index=True)
+        obs_key.append(vkey[first])
+        obs_xy.append(vxy[first])
+    okey = np.concatenate(obs_key)
+    oxy = np.concatenate(obs_xy)
+    otrack, oframe = okey // n, okey % n
+    ut, tr, length = np.unique(otrack, return_inverse=True, return_counts=True)
+    two = length[tr] >= 2
+    track = np.unique(tr[two], return_inverse=True)[1].astype(np.int64)
+    order = np.lexsort((oframe[two], track))
+    return track[order], oframe[two][order].astype(np.int64), oxy[two][order]

@@ -1,0 +1,238 @@
+"""Multi-view geometry for the orbit mapper, vectorised in numpy: triangulation of many tracks at once
+and a sparse Levenberg-Marquardt bundle adjustment with one fixed, shared pinhole camera.
+
+Conventions: world-to-camera rotations ``R`` (N, 3, 3) and translations ``t`` (N, 3) (OpenCV axes,
+``x_cam = R X + t``), or centres ``C`` (``t = -R C``); pixels in the COLMAP convention (the image's
+top-left corner at 0, 0); observations as parallel arrays ``track`` / ``frame`` (ints) and ``xy``
+(N, 2).
+
+- :func:`triangulate`: the linear (DLT) point of every track from its observations in the frames
+  given, then per-track rejection of the worst observation while any exceeds ``thr_px`` (a few
+  rounds), a positive depth in every kept view and a minimum triangulation angle.
+- :func:`bundle_adjust`: cameras (rotation as a left increment, centre) and points, Cauchy loss
+  by iteratively reweighted least squares, the points eliminated by the Schur complement (the
+  reduced camera system is dense: 6 unknowns per camera, a few hundred cameras at most). Cameras
+  named in ``fixed`` do not move; the gauge of a free model is held by damping and by fixing one
+  camera (the scale of a model without fixed cameras drifts only along its null direction).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def centres(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return -np.einsum("nji,nj->ni", R, t)
+
+
+def project(K: np.ndarray, R: np.ndarray, t: np.ndarray, X: np.ndarray, frame: np.ndarray):
+    """Pixels (N, 2) and depths (N,) of points ``X`` (N, 3) in frames ``frame`` (N,)."""
+    Xc = np.einsum("nij,nj->ni", R[frame], X) + t[frame]
+    z = Xc[:, 2]
+    safe = np.where(np.abs(z) < 1e-12, 1e-12, z)
+    uv = Xc[:, :2] / safe[:, None] * (K[0, 0], K[1, 1]) + (K[0, 2], K[1, 2])
+    return uv, z
+
+
+def reprojection_errors(K, R, t, X, frame, xy):
+    uv, z = project(K, R, t, X, frame)
+    return np.linalg.norm(uv - xy, axis=1), z
+
+
+def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, frame: np.ndarray, xy: np.ndarray,
+                use: np.ndarray, n_tracks: int, thr_px: float = 2.0, min_angle_deg: float = 1.5, rounds: int = 3):
+    """Triangulate every track from its observations with ``use`` set.
+
+    Returns ``X`` (n_tracks, 3), ``ok`` (n_tracks,) and ``kept`` (len(track),): the observations
+    the point was triangulated from (a subset of ``use``), each within ``thr_px`` of the point's
+    projection, in front of the camera. A track is ``ok`` with at least two kept observations
+    whose rays meet at ``min_angle_deg`` or more.
+    """
+    Ki = np.linalg.inv(K)
+    nrm = xy @ Ki[:2, :2].T + Ki[:2, 2]
+    idx = np.nonzero(use)[0]
+    active = np.ones(len(idx), bool)
+    X = np.zeros((n_tracks, 3))
+    okt = np.zeros(n_tracks, bool)
+    for it in range(rounds + 1):
+        ii = idx[active]
+        f = frame[ii]
+        P = np.concatenate([R[f], t[f][:, :, None]], 2)
+        r1 = nrm[ii, 0:1] * P[:, 2] - P[:, 0]
+        r2 = nrm[ii, 1:2] * P[:, 2] - P[:, 1]
+        r1 /= np.linalg.norm(r1, axis=1, keepdims=True)
+        r2 /= np.linalg.norm(r2, axis=1, keepdims=True)
+        M = np.zeros((n_tracks, 4, 4))
+        np.add.at(M, track[ii], r1[:, :, None] * r1[:, None, :] + r2[:, :, None] * r2[:, None, :])
+        cnt = np.bincount(track[ii], minlength=n_tracks)
+        two = np.nonzero(cnt >= 2)[0]
+        _, V = np.linalg.eigh(M[two])
+        Xh = V[:, :, 0]
+        good = np.abs(Xh[:, 3]) > 1e-12
+        X[:] = 0.0
+        okt[:] = False
+        X[two[good]] = Xh[good, :3] / Xh[good, 3:4]
+        okt[two[good]] = True
+        e, z = reprojection_errors(K, R, t, X[track[idx]], frame[idx], xy[idx])
+        bad = active & (~okt[track[idx]] | (z <= 0) | (e > thr_px))
+        if not bad.any():
+            break
+        if it == rounds:  # last round: every offender goes
+            active &= ~bad
+            continue
+        # otherwise only each track's worst offender: one bad observation must not condemn the rest
+        score = np.where(bad, e + np.where(z <= 0, 1e6, 0.0), -1.0)
+        worst = np.full(n_tracks, -1.0)
+        np.maximum.at(worst, track[idx], score)
+        active &= ~(bad & (score >= worst[track[idx]]))
+    ii = idx[active]
+    cnt = np.bincount(track[ii], minlength=n_tracks)
+    C = centres(R, t)
+    ray = X[track[ii]] - C[frame[ii]]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True) + 1e-12
+    mean = np.zeros((n_tracks, 3))
+    np.add.at(mean, track[ii], ray)
+    mean /= np.linalg.norm(mean, axis=1, keepdims=True) + 1e-12
+    half = np.zeros(n_tracks)
+    np.maximum.at(half, track[ii], np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", ray, mean[track[ii]]), -1, 1))))
+    ok = okt & (cnt >= 2) & (2.0 * half >= min_angle_deg)
+    kept = np.zeros(len(track), bool)
+    kept[ii] = ok[track[ii]]
+    return X, ok, kept
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1), np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    th = np.linalg.norm(w, axis=-1)[..., None, None]
+    Kx = _skew(w / np.maximum(th[..., 0], 1e-12))
+    return np.eye(3) + np.sin(th) * Kx + (1.0 - np.cos(th)) * Kx @ Kx
+
+
+def _pairs_within_points(pt: np.ndarray, n_pts: int) -> tuple[np.ndarray, np.ndarray]:
+    """All ordered pairs (o1, o2) of observations of the same point (o1 == o2 included)."""
+    order = np.argsort(pt, kind="stable")
+    starts = np.searchsorted(pt[order], np.arange(n_pts + 1))
+    lengths = np.diff(starts)
+    pa, pb = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for length in np.unique(lengths):
+        if length == 0:
+            continue
+        base = starts[:-1][lengths == length][:, None]
+        ii, jj = np.meshgrid(np.arange(length), np.arange(length), indexing="ij")
+        pa.append((base + ii.ravel()[None]).ravel())
+        pb.append((base + jj.ravel()[None]).ravel())
+    return order[np.concatenate(pa)], order[np.concatenate(pb)]
+
+
+def _summer(index: np.ndarray, size: int):
+    """A function summing rows of an (m, ...) array into ``size`` bins by ``index`` (a sparse product)."""
+    from scipy.sparse import csr_matrix
+
+    A = csr_matrix((np.ones(len(index)), (index, np.arange(len(index)))), shape=(size, len(index)))
+
+    def total(vals: np.ndarray) -> np.ndarray:
+        return (A @ vals.reshape(len(index), -1)).reshape((size,) + vals.shape[1:])
+
+    return total
+
+
+def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, cam: np.ndarray, pt: np.ndarray,
+                  xy: np.ndarray, *, loss_scale: float = 1.0, iterations: int = 20, fixed=(),
+                  tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Refine rotations ``R`` (n, 3, 3), centres ``C`` (n, 3) and points ``X`` (p, 3) from observations
+    ``xy`` of point ``pt`` in camera ``cam``; returns new arrays and a summary (cost before / after,
+    iterations). Cameras without observations, and those in ``fixed``, stay where they are."""
+    R, C, X = R.copy(), C.copy(), X.copy()
+    nc, npt, no = len(R), len(X), len(cam)
+    summary = {"observations": int(no), "points": int(npt), "iterations": 0}
+    fx, fy = K[0, 0], K[1, 1]
+    s2 = float(loss_scale) ** 2
+    free = np.zeros(nc, bool)
+    free[np.unique(cam)] = True
+    free[np.asarray(list(fixed), dtype=np.int64)] = False
+    nf = int(free.sum())
+    if no == 0:
+        summary.update(initial_cost=0.0, final_cost=0.0)
+        return R, C, X, summary
+    fid = np.full(nc, -1)
+    fid[free] = np.arange(nf)
+    fo = np.nonzero(free[cam])[0]  # observations in free cameras
+    fc = fid[cam[fo]]
+    pa, pb = _pairs_within_points(pt[fo], npt)  # indices into fo
+    pair_sum = _summer(fc[pa] * nf + fc[pb], nf * nf)
+    cam_sum, pt_sum = _summer(fc, nf), _summer(pt, npt)
+    fo_pt = pt[fo]
+    fpt_sum = _summer(fo_pt, npt)
+
+    def residual(R, C, X):
+        xc = np.einsum("nij,nj->ni", R[cam], X[pt] - C[cam])
+        z = xc[:, 2]
+        safe = np.where(z > 1e-12, z, 1e-12)
+        r = np.stack([fx * xc[:, 0] / safe + K[0, 2], fy * xc[:, 1] / safe + K[1, 2]], 1) - xy
+        return r, xc
+
+    def cost(R, C, X):
+        r, xc = residual(R, C, X)
+        return 0.5 * s2 * np.log1p((r ** 2).sum(1) / s2).sum() + 1e6 * (xc[:, 2] <= 1e-12).sum()
+
+    cur = cost(R, C, X)
+    summary["initial_cost"] = float(cur)
+    lam = 1e-3
+    I3, I6 = np.eye(3), np.eye(6)
+    for it in range(iterations):
+        r, xc = residual(R, C, X)
+        z = np.where(xc[:, 2] > 1e-12, xc[:, 2], 1e-12)
+        w = 1.0 / (1.0 + (r ** 2).sum(1) / s2)  # Cauchy IRLS weights
+        Pj = np.zeros((no, 2, 3))
+        Pj[:, 0, 0] = fx / z
+        Pj[:, 0, 2] = -fx * xc[:, 0] / z ** 2
+        Pj[:, 1, 1] = fy / z
+        Pj[:, 1, 2] = -fy * xc[:, 1] / z ** 2
+        Jpt = Pj @ R[cam]
+        wJpt = w[:, None, None] * Jpt
+        V = pt_sum(np.swapaxes(Jpt, 1, 2) @ wJpt)
+        gp = pt_sum((np.swapaxes(Jpt, 1, 2) @ (w[:, None] * r)[:, :, None])[:, :, 0])
+        Jc = np.concatenate([Pj[fo] @ -_skew(xc[fo]), -Jpt[fo]], 2)  # (nfo, 2, 6): rotation increment, centre
+        JcT = np.swapaxes(Jc, 1, 2)
+        U = cam_sum(JcT @ (w[fo, None, None] * Jc))
+        Wb = JcT @ wJpt[fo]  # (nfo, 6, 3)
+        gc = cam_sum((JcT @ (w[fo, None] * r[fo])[:, :, None])[:, :, 0])
+        improved = False
+        for _ in range(10):
+            Vi = np.linalg.inv(V + lam * np.einsum("nii->ni", V)[:, :, None] * I3 + 1e-12 * I3)
+            if nf:
+                Y = Wb @ Vi[fo_pt]
+                Sb = -pair_sum(Y[pa] @ np.swapaxes(Wb[pb], 1, 2)).reshape(nf, nf, 6, 6)
+                Sb[np.arange(nf), np.arange(nf)] += U + lam * np.einsum("nii->ni", U)[:, :, None] * I6
+                S = Sb.transpose(0, 2, 1, 3).reshape(nf * 6, nf * 6)
+                rhs = -gc.reshape(-1) + cam_sum((Wb @ (Vi @ gp[:, :, None])[fo_pt])[:, :, 0]).reshape(-1)
+                try:
+                    dcf = np.linalg.solve(S, rhs).reshape(nf, 6)
+                except np.linalg.LinAlgError:
+                    lam *= 10.0
+                    continue
+            else:
+                dcf = np.zeros((0, 6))
+            dc = np.zeros((nc, 6))
+            dc[free] = dcf
+            bp = fpt_sum((np.swapaxes(Wb, 1, 2) @ dcf[fc][:, :, None])[:, :, 0]) if nf else np.zeros((npt, 3))
+            dp = -(Vi @ (gp + bp)[:, :, None])[:, :, 0]
+            Rn, Cn, Xn = so3_exp(dc[:, :3]) @ R, C + dc[:, 3:], X + dp
+            new = cost(Rn, Cn, Xn)
+            if new < cur:
+                rel = (cur - new) / max(cur, 1e-12)
+                R, C, X, cur = Rn, Cn, Xn, new
+                lam = max(lam / 3.0, 1e-9)
+                improved = True
+                break
+            lam *= 5.0
+        summary["iterations"] = it + 1
+        if not improved or rel < tolerance:
+            break
+    summary["final_cost"] = float(cur)
+    return R, C, X, summary
