@@ -152,3 +152,205 @@ def test_tracks_follow_a_known_drift_and_are_cut():
     assert np.median(err) < 0.1 and (err < 0.5).mean() > 0.9, np.median(err)
     assert len(common_tracks(ids[0], ids[3])) == 0  # cut after 3 frames: frame 3 starts new ids
     assert len(common_tracks(ids[3], ids[5])) > 40
+
+
+# ---------------------------------------------------------------- the orbit mapper's geometry
+
+def horn_similarity(src, dst):
+    """Similarity (s, R, t) with dst ~ s R src + t by Horn's (1987) closed form with unit quaternions:
+    written apart from the project's Umeyama (SVD), so the two cannot share a mistake."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    M = a.T @ b
+    (sxx, sxy, sxz), (syx, syy, syz), (szx, szy, szz) = M
+    N = np.array([[sxx + syy + szz, syz - szy, szx - sxz, sxy - syx],
+                  [syz - szy, sxx - syy - szz, sxy + syx, szx + sxz],
+                  [szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy],
+                  [sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz]])
+    w, V = np.linalg.eigh(N)
+    q0, qx, qy, qz = V[:, -1]
+    R = np.array([[q0 * q0 + qx * qx - qy * qy - qz * qz, 2 * (qx * qy - q0 * qz), 2 * (qx * qz + q0 * qy)],
+                  [2 * (qy * qx + q0 * qz), q0 * q0 - qx * qx + qy * qy - qz * qz, 2 * (qy * qz - q0 * qx)],
+                  [2 * (qz * qx - q0 * qy), 2 * (qz * qy + q0 * qx), q0 * q0 - qx * qx - qy * qy + qz * qz]])
+    s = np.sqrt((b ** 2).sum() / (a ** 2).sum())  # symmetric scale (Horn): exact for noise-free data
+    return s, R, mu_d - s * R @ mu_s
+
+
+def pose_errors(R_got, C_got, R_true, C_true):
+    """Centre errors (% of the true centres' spread) and rotation errors (deg) after Horn's alignment."""
+    s, Q, u = horn_similarity(C_got, C_true)
+    spread = np.sqrt(((C_true - C_true.mean(0)) ** 2).sum(1).mean())
+    centre = np.linalg.norm(s * C_got @ Q.T + u - C_true, axis=1) / spread * 100
+    rot = [np.degrees(np.arccos(np.clip((np.trace(Rt @ (Rg @ Q.T).T) - 1) / 2, -1, 1)))
+           for Rg, Rt in zip(R_got, R_true)]
+    return centre, np.array(rot)
+
+
+def synthetic_orbit(n=24, points=400, visible=5, noise=0.3, seed=0):
+    """A closed orbit of n cameras around a cloud of points; each point seen from the `visible`
+    frames on either side of the frame it faces (as on a satellite: a face is seen for part of the
+    orbit), observations with Gaussian pixel noise."""
+    rng = np.random.default_rng(seed)
+    cams = orbit_cams(n)
+    K = cams[0].K
+    X = rng.normal(scale=1.5, size=(points, 3))
+    home = rng.integers(0, n, points)
+    track, frame, xy = [], [], []
+    for p in range(points):
+        for d in range(-visible, visible + 1):
+            f = (home[p] + d) % n
+            uv, z = cams[f].project(X[p:p + 1])
+            if z[0] > 0 and 0 <= uv[0, 0] < 320 and 0 <= uv[0, 1] < 240:
+                track.append(p)
+                frame.append(f)
+                xy.append(uv[0] + rng.normal(0, noise, 2))
+    return cams, K, X, np.array(track), np.array(frame), np.array(xy)
+
+
+def test_triangulation_recovers_points_and_drops_a_bad_observation():
+    from satsplat_addon.poses.sfm_geometry import triangulate
+
+    cams, K, X, track, frame, xy = synthetic_orbit(12, points=60, noise=0.0)
+    R = np.array([c.R for c in cams])
+    t = np.array([c.t for c in cams])
+    bad = int(np.nonzero(np.bincount(track)[track] >= 5)[0][0])  # an observation of a track seen 5+ times
+    xy = xy.copy()
+    xy[bad] += [12.0, -7.0]
+    got, ok, kept = triangulate(K, R, t, track, frame, xy, np.ones(len(track), bool), len(X), thr_px=1.0)
+    assert ok.all()
+    np.testing.assert_allclose(got, X, atol=1e-6)  # the bad observation does not pull its point
+    assert not kept[bad] and kept.sum() == len(track) - 1
+    # rays that meet at less than the minimum angle: no point
+    near = [k for k in range(len(track)) if frame[k] in (0, 1)]
+    _, ok2, _ = triangulate(K, R, t, track, frame, xy, np.isin(np.arange(len(track)), near), len(X),
+                            min_angle_deg=60.0)
+    assert not ok2.any()
+
+
+def test_bundle_adjustment_recovers_a_perturbed_orbit():
+    from satsplat_addon.poses.sfm_geometry import bundle_adjust, so3_exp
+
+    cams, K, X, track, frame, xy = synthetic_orbit(24, noise=0.3)
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    rng = np.random.default_rng(5)
+    Rp = so3_exp(rng.normal(0, np.radians(1.0), (24, 3))) @ R0
+    Cp = C0 + rng.normal(0, 0.2, C0.shape)  # 2 % of the orbit radius
+    Xp = X + rng.normal(0, 0.05, X.shape)
+    before, rot_before = pose_errors(Rp, Cp, R0, C0)
+    assert np.median(before) > 1.0 and np.median(rot_before) > 0.5
+    R, C, Xo, summary = bundle_adjust(K, Rp, Cp, Xp, frame, track, xy, iterations=50, fixed=[0])
+    centre, rot = pose_errors(R, C, R0, C0)
+    # 0.3 px noise: a tenth of a percent at most
+    assert centre.max() < 0.3 and rot.max() < 0.15, (centre.max(), rot.max())
+    assert summary["final_cost"] < 0.05 * summary["initial_cost"]
+    # the same minimum as when started at the truth (what the noise alone gives)
+    Rt, Ct, _, _ = bundle_adjust(K, R0, C0, X, frame, track, xy, iterations=50, fixed=[0])
+    s, Q, u = horn_similarity(C, Ct)
+    assert np.abs(s * C @ Q.T + u - Ct).max() < 1e-3 * 10  # 0.01 % of the radius
+    np.testing.assert_array_equal(R[0], Rp[0])  # the fixed camera stays
+    np.testing.assert_array_equal(C[0], Cp[0])
+
+
+def test_bundle_adjustment_moves_only_the_free_cameras():
+    from satsplat_addon.poses.sfm_geometry import bundle_adjust
+
+    cams, K, X, track, frame, xy = synthetic_orbit(12, points=200, noise=0.2)
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    Cp = C0.copy()
+    Cp[5] += [0.3, -0.2, 0.1]
+    R, C, _, _ = bundle_adjust(K, R0, Cp, X, frame, track, xy, iterations=30, fixed=[k for k in range(12) if k != 5])
+    np.testing.assert_array_equal(np.delete(C, 5, 0), np.delete(Cp, 5, 0))
+    assert np.linalg.norm(C[5] - C0[5]) < 0.01 < np.linalg.norm(Cp[5] - C0[5])  # the free one went back
+
+
+def test_orbit_mapper_registers_and_closes_a_synthetic_loop():
+    pytest.importorskip("pycolmap")
+    from satsplat_addon.poses.sfm_orbit import map_orbit
+
+    cams, K, X, track, frame, xy = synthetic_orbit(36, points=1500, visible=5, noise=0.3, seed=2)
+    m = map_orbit(track, frame, xy, K, 36, 320, 240, window=5)
+    assert m.registered.all()
+    closure = m.log["loop_closure"]
+    assert closure["closed"] and closure["common_tracks"] > 50
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    got_C = -np.einsum("nji,nj->ni", m.R, m.t)
+    centre, rot = pose_errors(m.R, got_C, R0, C0)
+    assert np.median(centre) < 0.1 and centre.max() < 0.3 and rot.max() < 0.1, (centre.max(), rot.max())
+
+
+def test_orbit_mapper_leaves_out_frames_it_cannot_place():
+    pytest.importorskip("pycolmap")
+    from satsplat_addon.poses.sfm_orbit import map_orbit
+
+    cams, K, X, track, frame, xy = synthetic_orbit(24, points=800, visible=4, noise=0.3, seed=3)
+    lost = 7
+    keep = frame != lost  # frame 7 sees nothing at all
+    keep &= ~((frame == 8) & (np.arange(len(frame)) % 3 > 0))  # frame 8 sees a third of its points
+    m = map_orbit(track[keep], frame[keep], xy[keep], K, 24, 320, 240, window=4)
+    assert not m.registered[lost] and m.registered.sum() == 23
+    R0 = np.array([c.R for c in cams])[m.registered]
+    C0 = np.array([c.center for c in cams])[m.registered]
+    centre, _ = pose_errors(m.R[m.registered], -np.einsum("nji,nj->ni", m.R, m.t)[m.registered], R0, C0)
+    assert centre.max() < 0.5
+
+
+def test_flow_tracks_join_corners_into_long_tracks():
+    import cv2
+
+    from satsplat_addon.poses.sfm_tracks import flow_tracks
+
+    rng = np.random.default_rng(4)
+    base = np.zeros((240, 320), np.uint8)
+    for _ in range(60):
+        x, y = rng.integers(40, 260), rng.integers(30, 190)
+        cv2.rectangle(base, (int(x), int(y)), (int(x + rng.integers(8, 30)), int(y + rng.integers(8, 30))),
+                      int(rng.integers(40, 255)), -1)
+    base = cv2.GaussianBlur(base, (0, 0), 0.8)
+    step = np.array([1.7, -0.9])
+    frames = [cv2.warpAffine(base, np.array([[1, 0, k * step[0]], [0, 1, k * step[1]]]), (320, 240),
+                             flags=cv2.INTER_CUBIC) for k in range(8)]
+    track, frame, xy = flow_tracks(frames, [None] * 8, window=3, closed=False)
+    assert len(np.unique(track)) > 40
+    # each track's positions follow the known motion: minus it, they stay put
+    err = []
+    for k in np.unique(track):
+        p0 = xy[track == k] - frame[track == k][:, None] * step
+        err.append(np.linalg.norm(p0 - np.median(p0, 0), axis=1))
+    err = np.concatenate(err)
+    # sub-pixel corners re-detected at another sub-pixel phase wander by a few tenths of a pixel
+    assert np.median(err) < 0.1 and np.percentile(err, 90) < 0.5 and err.max() < 1.5, np.percentile(err, [50, 90])
+    tr, fr = track, frame
+    # tracks are joined through shared corners: longer than one corner's reach (window 3 -> 7 frames)
+    spans = np.array([fr[tr == k].max() - fr[tr == k].min() for k in np.unique(tr)])
+    assert spans.max() == 7
+    assert len(np.unique(track * 8 + frame)) == len(track)  # one observation per track and frame
+
+
+def test_loop_closure_removes_a_drift_spread_along_the_chain():
+    pytest.importorskip("pycolmap")
+    from satsplat_addon.poses.sfm_orbit import _close_loop, _State
+
+    cams, K, X, track, frame, xy = synthetic_orbit(36, points=1500, visible=5, noise=0.0, seed=6)
+    n = 36
+    st = _State(K, n, track, frame, xy, 320, 240)
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    # drift: frame k placed by the similarity D^(k/35) (8 deg about an oblique axis, scale 1.05, a shift)
+    axis = np.array([0.3, 1.0, 0.5]) / np.linalg.norm([0.3, 1.0, 0.5])
+    for k in range(n):
+        p = k / (n - 1)
+        Q = rot(axis, 8.0 * p)
+        s, u = 1.05 ** p, p * np.array([0.4, -0.2, 0.3])
+        # world points move as x' = s Q x + u: the camera that sees x' as c saw x
+        st.R[k] = R0[k] @ Q.T
+        st.t[k] = s * (R0[k] @ -C0[k]) - R0[k] @ Q.T @ u
+    st.reg[:] = True
+    before, _ = pose_errors(st.R, -np.einsum("nji,nj->ni", st.R, st.t), R0, C0)
+    info = _close_loop(st, list(range(n)), 10)
+    after, rot_after = pose_errors(st.R, -np.einsum("nji,nj->ni", st.R, st.t), R0, C0)
+    # the first estimate of the drift (from points near either end) is close; the passes after it finish the job
+    assert info["closed"] and 6.5 < info["rotation_deg"] < 9.5 and abs(info["scale"] - 1 / 1.05) < 0.02, info
+    assert before.max() > 5.0 and after.max() < 0.3 and rot_after.max() < 0.05, (before.max(), after.max(), info)

@@ -223,10 +223,9 @@ def _seed(st: _State, closed: bool, gaps=(3, 4, 2), candidates: int = 5) -> tupl
     return best[3], best[1], best[2], best[0]
 
 
-def _close_loop(st: _State, chain: list[int], k: int) -> dict:
-    """Spread the drift between the chain's two ends (a similarity) along the chain."""
+def _measure_drift(st: _State, chain: list[int], k: int):
+    """The similarity taking the chain's last ``k`` frames' points onto its first ``k`` frames' points."""
     import pycolmap
-    from scipy.spatial.transform import Rotation, Slerp
 
     def points_of(frames):
         s = st.copy()
@@ -237,31 +236,50 @@ def _close_loop(st: _State, chain: list[int], k: int) -> dict:
 
     first, last = points_of(chain[:k]), points_of(chain[-k:])
     both = np.nonzero(first.tri & last.tri)[0]
-    info = {"common_tracks": int(len(both))}
     if len(both) < 12:
-        info["closed"] = False
-        return info
+        return None, len(both), 0
     spread = np.median(np.linalg.norm(first.X[both] - np.median(first.X[both], 0), axis=1))
     ro = pycolmap.RANSACOptions()
     ro.max_error = 0.03 * spread
     ro.random_seed = 0
     r = pycolmap.estimate_sim3d_robust(last.X[both], first.X[both], ro)
     if r is None or r["num_inliers"] < 8:
-        info["closed"] = False
-        return info
+        return None, len(both), 0
     T = r["tgt_from_src"]
-    s, Q, u = float(T.scale), T.rotation.matrix(), np.asarray(T.translation, np.float64)
-    info.update(closed=True, inliers=int(r["num_inliers"]), scale=s,
-                rotation_deg=float(np.degrees(np.arccos(np.clip((np.trace(Q) - 1) / 2, -1, 1)))),
-                translation_rel=float(np.linalg.norm(u) / max(spread, 1e-12)))
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([np.eye(3), Q])))
+    return (float(T.scale), T.rotation.matrix(), np.asarray(T.translation, np.float64), spread), len(both), \
+        int(r["num_inliers"])
+
+
+def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4) -> dict:
+    """Spread the drift between the chain's two ends (a similarity) along the chain, until it is gone."""
+    from scipy.spatial.transform import Rotation
+
     pos = {f: i / max(1, len(chain) - 1) for i, f in enumerate(chain)}
-    for f in np.nonzero(st.reg)[0]:
-        p = pos.get(int(f), 1.0)
-        Qp = slerp([p]).as_matrix()[0]
-        R, t = st.R[f].copy(), st.t[f].copy()
-        st.R[f] = R @ Qp.T  # x_cam = R X_last; X_last = Qp^T (X_first - p u) / s^p, the camera scaled by s^p
-        st.t[f] = s ** p * t - R @ Qp.T @ (p * u)
+    # the two point sets sit near their windows' mean chain positions: the drift over the whole chain is
+    # about T^(1 / gap); what that misses (the points are not exactly there) the next pass measures
+    gap = float(np.mean([pos[f] for f in chain[-k:]]) - np.mean([pos[f] for f in chain[:k]]))
+    e = 1.0 / max(gap, 1e-6)
+    info: dict = {"closed": False}
+    for it in range(passes):
+        drift, common, inliers = _measure_drift(st, chain, k)
+        if it == 0:
+            info["common_tracks"] = int(common)
+        if drift is None:
+            break
+        s, Q, u, spread = drift
+        w = Rotation.from_matrix(Q).as_rotvec()
+        if it == 0:
+            info.update(closed=True, inliers=inliers, scale=s ** e, rotation_deg=float(np.degrees(np.linalg.norm(w)) * e),
+                        translation_rel=float(np.linalg.norm(u) * e / max(spread, 1e-12)))
+        info["passes"] = it + 1
+        if np.degrees(np.linalg.norm(w)) < 0.01 and abs(s - 1.0) < 1e-4 and np.linalg.norm(u) < 1e-4 * spread:
+            break
+        for f in np.nonzero(st.reg)[0]:
+            p = pos.get(int(f), 1.0) * e
+            Qp = Rotation.from_rotvec(w * p).as_matrix()
+            R, t = st.R[f].copy(), st.t[f].copy()
+            st.R[f] = R @ Qp.T  # x_cam = R X_last, X_last = Qp^T (X_first - p u) / s^p: the camera scaled by s^p
+            st.t[f] = s ** p * t - R @ Qp.T @ (p * u)
     return info
 
 
