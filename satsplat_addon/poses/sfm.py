@@ -456,6 +456,20 @@ def _reload(out: Path, images: Path, names, result: "SfmResult") -> "SfmResult":
 def _write_flow_tracks(pycolmap, db_path: Path, names, obs, s: float, pairs, pairs_file: Path) -> None:
     """Flow tracks as keypoints (one per observation) and matches (the tracks two orbit neighbours share)."""
     track, frame, xy = obs
+    per_frame = [np.nonzero(frame == f)[0] for f in range(len(names))]
+
+    def matches(i, j):
+        _, a, b = np.intersect1d(track[per_frame[i]], track[per_frame[j]], assume_unique=True, return_indices=True)
+        return np.stack([a, b], 1)
+
+    _write_database(pycolmap, db_path, names, [(xy[idx] * s).astype(np.float32) for idx in per_frame], pairs,
+                    matches, pairs_file)
+
+
+def _write_database(pycolmap, db_path: Path, names, keypoints, pairs, matches, pairs_file: Path) -> None:
+    """Replace the database's keypoints (COLMAP pixel frame, per image of ``names``) and matches:
+    ``matches(i, j)`` -> (M, 2) keypoint indices of images i and j, for every pair of ``pairs``
+    (pairs with fewer than 8 are left out); the pairs written go to ``pairs_file``."""
     db = pycolmap.Database.open(db_path)
     try:
         img_ids = {im.name: im.image_id for im in db.read_all_images()}
@@ -463,20 +477,17 @@ def _write_flow_tracks(pycolmap, db_path: Path, names, obs, s: float, pairs, pai
         db.clear_descriptors()
         db.clear_matches()
         db.clear_two_view_geometries()
-        per_frame = [np.nonzero(frame == f)[0] for f in range(len(names))]
-        for n, idx in zip(names, per_frame):
-            db.write_keypoints(img_ids[n], (xy[idx] * s).astype(np.float32))
+        for n, k in zip(names, keypoints):
+            db.write_keypoints(img_ids[n], k)
         written = []
         for i, j in pairs:
-            _, a, b = np.intersect1d(track[per_frame[i]], track[per_frame[j]], assume_unique=True,
-                                     return_indices=True)
-            if len(a) < 8:
+            m = matches(i, j)
+            if len(m) < 8:
                 continue
-            m = np.stack([a, b], 1)
-            ia, ib = img_ids[names[i]], img_ids[names[j]]
-            if ia > ib:
-                ia, ib, m = ib, ia, m[:, ::-1]
-            db.write_matches(ia, ib, np.ascontiguousarray(m, dtype=np.uint32))
+            a, b = img_ids[names[i]], img_ids[names[j]]
+            if a > b:
+                a, b, m = b, a, m[:, ::-1]
+            db.write_matches(a, b, np.ascontiguousarray(m, dtype=np.uint32))
             written.append((names[i], names[j]))
     finally:
         db.close()
@@ -504,31 +515,15 @@ def _write_tracks(pycolmap, db_path: Path, names, grays, masks, pairs, opts: Sfm
                                   max_length=opts.track_length)
     else:
         kps, ids = [detect_corners(g, m, opts.max_features, 3.0 * s) for g, m in zip(grays, masks)], None
-    db = pycolmap.Database.open(db_path)
-    try:
-        img_ids = {im.name: im.image_id for im in db.read_all_images()}
-        db.clear_keypoints()
-        db.clear_descriptors()
-        db.clear_matches()
-        db.clear_two_view_geometries()
-        for n, k in zip(names, kps):
-            db.write_keypoints(img_ids[n], (k + 0.5).astype(np.float32))  # OpenCV -> COLMAP pixel convention
-        written = []
-        for i, j in pairs:
-            if ids is not None and j - i <= opts.window:  # along the sequence: the tracks both frames see
-                m = common_tracks(ids[i], ids[j])
-            else:  # corners, or across the wrap-around: flow one frame's points onto the other's
-                m = flow_matches(grays[j], grays[i], kps[j], kps[i], fb_px=0.5 * s, snap_px=1.0 * s)[:, ::-1]
-            if len(m) < 8:
-                continue
-            a, b = img_ids[names[i]], img_ids[names[j]]
-            if a > b:
-                a, b, m = b, a, m[:, ::-1]
-            db.write_matches(a, b, np.ascontiguousarray(m, dtype=np.uint32))
-            written.append((names[i], names[j]))
-    finally:
-        db.close()
-    pairs_file.write_text("".join(f"{x} {y}\n" for x, y in written))
+
+    def matches(i, j):
+        if ids is not None and j - i <= opts.window:  # along the sequence: the tracks both frames see
+            return common_tracks(ids[i], ids[j])
+        # corners, or across the wrap-around: flow one frame's points onto the other's
+        return flow_matches(grays[j], grays[i], kps[j], kps[i], fb_px=0.5 * s, snap_px=1.0 * s)[:, ::-1]
+
+    _write_database(pycolmap, db_path, names, [(k + 0.5).astype(np.float32) for k in kps],  # OpenCV -> COLMAP pixels
+                    pairs, matches, pairs_file)
 
 
 def _write_priors(pycolmap, db_path: Path, priors) -> None:
