@@ -1,7 +1,8 @@
 """Structure from motion on inspection orbits against their true poses (issue 16's table).
 
     python bench/sfm_bench.py [--scenes-dir bench_out/sfm_scenes] [--cad CAD.glb --labels LABELS.json]
-                              [--out bench_out/sfm] [--psnr default --iterations 500]
+                              [--out bench_out/sfm] [--psnr default --iterations 1000]
+                              [--json results/sfm_bench.json]
 
 Scenes (84 frames, 320x240): the project's default scene (assets/default_scene), a known-family
 orbit (``synth scene --family known --seed 777``), a CW natural-motion circumnavigation
@@ -12,18 +13,25 @@ file is given or found. For each scene, each configuration below runs ``run_sfm`
 registered images, seconds, and the camera-centre (% of the true centres' spread) and rotation
 errors after a similarity alignment:
 
-- ``sift-seq``: SIFT, COLMAP sequential matching, unknown intrinsics (close to the old default);
-- ``corners``: the default front end (corners joined by flow along the orbit), unknown intrinsics;
-- ``corners+K``: the same with the known intrinsics from the scene's scene.json, held fixed;
-- ``corners+K+priors``: plus pose priors from a noisy nominal trajectory: the true centres with
+- ``flow+K``: the default: flow tracks and the orbit mapper, the known intrinsics from the
+  scene's scene.json held fixed;
+- ``flow+K+priors``: plus pose priors from a noisy nominal trajectory: the true centres with
   Gaussian noise of 5 % of the mean range per axis, given with that sigma (reported apart: the
-  issue's targets hold without priors);
-- ``tracks+K``: KLT tracks through the orbit instead of corners, known intrinsics.
+  issue's targets are for images alone; the orbit mapper uses priors only to put the model in
+  their frame);
+- ``flow``: flow tracks without the intrinsics (pycolmap's incremental mapper, intrinsics refined);
+- ``corners+K``: the previous default (corners joined by flow where detected in both frames,
+  pycolmap's incremental mapper);
+- ``tracks+K``: KLT tracks through the orbit, pycolmap's incremental mapper;
+- ``sift-seq``: SIFT, COLMAP sequential matching, unknown intrinsics (the first default; not run
+  unless named).
 
 ``--psnr SCENE ...`` then trains 3DGS (``satsplat_addon.train``, ``--iterations`` each, the same
-settings) on the ``corners+K`` poses and on the true poses of the same registered images, and
-prints the held-out PSNR of both (every 8th registered image held out, as ``satsplat train``
-does). The machine is shared: times are indicative.
+settings) on the ``flow+K`` poses and on the true poses of the same registered images, both
+started from the same points: the SfM points, moved into the true frame by the similarity that
+aligns the SfM centres to the true ones (Umeyama) for the true-pose run. It prints the held-out
+PSNR of both (every 8th registered image held out, as ``satsplat train`` does). ``--json`` writes
+every row (and the PSNR pair) to a file. The machine is shared: times are indicative.
 """
 
 from __future__ import annotations
@@ -51,7 +59,8 @@ SCENES = {
     "cw_nmc": ["--trajectory", "cw-nmc"],
     "sentinel6": "cad",
 }
-CONFIGS = ("sift-seq", "corners", "corners+K", "corners+K+priors", "tracks+K")
+CONFIGS = ("flow+K", "flow+K+priors", "flow", "corners+K", "tracks+K", "sift-seq")
+DEFAULT_CONFIGS = ("flow+K", "flow+K+priors", "flow", "corners+K", "tracks+K")
 
 
 def scene_path(name: str, a) -> Path | None:
@@ -86,7 +95,8 @@ def options(config: str, scene: Path, priors: Path | None, threads: int) -> SfmO
     if config == "sift-seq":
         return SfmOptions(features="sift", matcher="sequential", threads=threads)
     intr = read_intrinsics(scene / "scene.json") if "+K" in config else None
-    return SfmOptions(features=config.split("+")[0], intrinsics=intr,
+    features = config.split("+")[0]
+    return SfmOptions(features=features, intrinsics=intr, window=8 if features == "flow" else 6,
                       priors=str(priors) if "priors" in config else None, threads=threads)
 
 
@@ -100,7 +110,8 @@ def run_one(scene: Path, config: str, out: Path, priors: Path | None, threads: i
         return {"config": config, "failed": str(e), "s": time.perf_counter() - t0}
     r = res.report
     row = {"config": config, "reg": r.registered, "n": r.images, "models": r.models, "s": time.perf_counter() - t0,
-           "reproj": r.mean_reprojection_error_px, "track": r.track_length_mean, "out": out}
+           "reproj": r.mean_reprojection_error_px, "track": r.track_length_mean, "out": out,
+           "mapper": r.settings.get("mapper_used"), "loop_closure": (r.mapping or {}).get("loop_closure")}
     if r.errors is not None:
         row.update(cmed=r.errors.centre_median_pct, cmax=r.errors.centre_max_pct, rmed=r.errors.rotation_median_deg,
                    rmax=r.errors.rotation_max_deg)
@@ -122,20 +133,29 @@ def print_table(name: str, rows: list[dict]) -> None:
               f"{r.get('rmax', float('nan')):.2f} |", flush=True)
 
 
-def psnr_pair(scene: Path, sfm_out: Path, work: Path, iterations: int) -> tuple[float, float, int]:
+def psnr_pair(scene: Path, sfm_out: Path, work: Path, iterations: int) -> dict:
+    """3DGS on the SfM poses and on the true poses of the same images, both from the SfM points."""
+    from satsplat_addon.poses.sfm_report import umeyama
     from satsplat_addon.train import TrainConfig, train
 
     got = load_poses(sfm_out)
     truth = load_poses(scene)
     names = {c.name for c in got.cameras}
-    # the true poses of the same registered images, in the same (sorted) order, with the scene's points
+    # the true poses of the same registered images, in the same (sorted) order
     ref = [c for c in sorted(truth.cameras, key=lambda c: c.name) if c.name in names]
+    by_name = {c.name: c for c in ref}
+    s, R, t = umeyama(np.array([c.center for c in got.cameras]), np.array([by_name[c.name].center for c in got.cameras]))
+    pts = s * got.points_xyz @ R.T + t  # the SfM points in the true frame: the same initial Gaussians
     true_scene = work / "true_subset"
-    write_colmap_text(true_scene / "sparse" / "0", ref, truth.points_xyz, truth.points_rgb)
-    cfg = TrainConfig.from_json({}, iterations=iterations)
+    write_colmap_text(true_scene / "sparse" / "0", ref, pts, got.points_rgb)
+    cfg = TrainConfig.from_json({}, iterations=iterations, eval_every=0)
+    t0 = time.perf_counter()
     res_sfm = train(sfm_out, work / "sfm.ply", cfg, progress_disable=True)
+    t1 = time.perf_counter()
     res_true = train(true_scene, work / "true.ply", cfg, image_dir=scene / "images", progress_disable=True)
-    return res_sfm.final.psnr, res_true.final.psnr, len(ref)
+    return {"images": len(ref), "initial_points": int(len(pts)), "iterations": iterations,
+            "sfm_psnr": res_sfm.final.psnr, "true_psnr": res_true.final.psnr, "sfm_ssim": res_sfm.final.ssim,
+            "true_ssim": res_true.final.ssim, "sfm_s": t1 - t0, "true_s": time.perf_counter() - t1}
 
 
 def main(argv=None) -> int:
@@ -145,15 +165,16 @@ def main(argv=None) -> int:
     ap.add_argument("--labels", type=Path, help="its label map (JSON)")
     ap.add_argument("--out", type=Path, default=Path("bench_out/sfm"))
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
-    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=CONFIGS)
+    ap.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS), choices=CONFIGS)
     ap.add_argument("--prior-noise", type=float, default=0.05, help="prior position noise, fraction of the range")
     ap.add_argument("--psnr", nargs="*", default=["default"], choices=list(SCENES), help="scenes to train 3DGS on")
-    ap.add_argument("--iterations", type=int, default=500, help="3DGS iterations for both trainings")
+    ap.add_argument("--iterations", type=int, default=1000, help="3DGS iterations for both trainings")
+    ap.add_argument("--json", type=Path, default=None, help="write the rows here (e.g. results/sfm_bench.json)")
     ap.add_argument("--threads", type=int, default=-1)
     a = ap.parse_args(argv)
     print(f"sfm bench: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (shared machine: times are "
           "indicative)")
-    results = {}
+    results, psnr = {}, {}
     for name in a.scenes:
         scene = scene_path(name, a)
         if scene is None:
@@ -164,18 +185,36 @@ def main(argv=None) -> int:
         rows = [run_one(scene, c, work / c, priors, a.threads) for c in a.configs]
         print_table(f"{name} ({scene})", rows)
         results[name] = (scene, rows)
+        write_json(a.json, results, psnr, a)
     for name in a.psnr or []:
         if name not in results:
             continue
         scene, rows = results[name]
-        best = next((r for r in rows if r["config"] == "corners+K" and "failed" not in r), None)
+        best = next((r for r in rows if r["config"] == "flow+K" and "failed" not in r), None)
         if best is None:
-            print(f"\n[{name}] no corners+K model to train on")
+            print(f"\n[{name}] no flow+K model to train on")
             continue
-        p_sfm, p_true, n = psnr_pair(scene, best["out"], a.out / name / "train", a.iterations)
-        print(f"\n{name}: 3DGS held-out PSNR after {a.iterations} iterations on the {n} registered images: "
-              f"SfM poses {p_sfm:.2f} dB, true poses {p_true:.2f} dB (difference {p_true - p_sfm:+.2f} dB)")
+        p = psnr_pair(scene, best["out"], a.out / name / "train", a.iterations)
+        psnr[name] = p
+        print(f"\n{name}: 3DGS held-out PSNR after {a.iterations} iterations on the {p['images']} registered images, "
+              f"both from the {p['initial_points']} SfM points: SfM poses {p['sfm_psnr']:.2f} dB, true poses "
+              f"{p['true_psnr']:.2f} dB (difference {p['true_psnr'] - p['sfm_psnr']:+.2f} dB)", flush=True)
+        write_json(a.json, results, psnr, a)
+    write_json(a.json, results, psnr, a)
     return 0
+
+
+def write_json(path: Path | None, results: dict, psnr: dict, a) -> None:
+    if path is None:
+        return
+    import json
+
+    rows = {name: [{k: (str(v) if isinstance(v, Path) else v) for k, v in r.items()} for r in rs]
+            for name, (_, rs) in results.items()}
+    data = {"generator": "bench/sfm_bench.py", "cpus": os.cpu_count(), "prior_noise": a.prior_noise,
+            "scenes": {name: str(scene) for name, (scene, _) in results.items()}, "rows": rows, "psnr": psnr}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2) + "\n")
 
 
 if __name__ == "__main__":

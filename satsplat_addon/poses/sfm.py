@@ -1,11 +1,12 @@
-"""Poses from images alone: features, matching and mapping with pycolmap (CPU).
+"""Poses from images alone: tracks along the ordered orbit, then mapping (CPU).
 
 ``run_sfm(images, out, ...)`` writes a scene in the layout ``satsplat train`` reads:
 ``out/images`` (the input images, copied unless ``out/images`` is the input), ``out/sparse/0``
 (COLMAP text: cameras, registered images, points3D with colours), ``out/transforms.json`` and
 ``out/sfm_report.json`` (see :mod:`.sfm_report`). pycolmap's database, the prepared images and
-the raw models stay in ``out/.sfm``. Poses are in COLMAP's arbitrary frame and scale (metric
-and in the priors' frame when pose priors are given). The largest model is kept; when images
+the raw models stay in ``out/.sfm``. Poses are in an arbitrary frame and scale (metric and in the
+priors' frame when pose priors are given: pycolmap's mappers use them in bundle adjustment, the
+orbit mapper only to move its model into their frame). The largest model is kept; when images
 stay unregistered the model and report are written and :class:`SfmIncomplete` is raised
 (unless ``allow_partial``), so a partial result is never silent.
 
@@ -32,7 +33,7 @@ Choices, each measured on the default scene (docs/sfm.md):
 - ``upscale``: features found on enlarged copies (intrinsics scaled, and scaled back after);
 - pixel thresholds suited to 320x240 (COLMAP's defaults are for megapixel images): RANSAC 1 px,
   triangulation / filtering ``pixel_error`` (1.5 px), absolute pose 2x that, all at the input
-  resolution;
+  resolution (pycolmap's mappers; the orbit mapper: 2 px while growing, 1 px at the end);
 - ``mapper="incremental"`` or ``"global"`` (GLOMAP, measured worse here): pycolmap's.
 """
 

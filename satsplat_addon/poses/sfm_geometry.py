@@ -186,8 +186,10 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     I3, I6 = np.eye(3), np.eye(6)
     for it in range(iterations):
         r, xc = residual(R, C, X)
-        z = np.where(xc[:, 2] > 1e-12, xc[:, 2], 1e-12)
-        w = 1.0 / (1.0 + (r ** 2).sum(1) / s2)  # Cauchy IRLS weights
+        front = xc[:, 2] > 1e-9
+        z = np.where(front, xc[:, 2], 1.0)
+        w = np.where(front, 1.0 / (1.0 + (r ** 2).sum(1) / s2), 0.0)  # Cauchy IRLS weights; none behind a camera
+        r = np.where(front[:, None], r, 0.0)
         Pj = np.zeros((no, 2, 3))
         Pj[:, 0, 0] = fx / z
         Pj[:, 0, 2] = -fx * xc[:, 0] / z ** 2
@@ -227,7 +229,7 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
             if new < cur:
                 rel = (cur - new) / max(cur, 1e-12)
                 R, C, X, cur = Rn, Cn, Xn, new
-                lam = max(lam / 3.0, 1e-9)
+                lam = max(lam / 3.0, 1e-7)
                 improved = True
                 break
             lam *= 5.0

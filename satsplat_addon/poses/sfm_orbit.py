@@ -18,9 +18,14 @@ mapper uses the order of the frames:
    frames of the chain triangulate the tracks they share separately; the similarity between the two
    point sets (pycolmap's robust Sim3) is the drift accumulated around the loop, and it is spread
    along the chain (rotation by slerp, scale and translation linearly in the chain position).
-4. **Refinement**: every observation re-admitted, re-triangulated and bundle-adjusted at 3, 2
-   and then 1 px (Cauchy loss, 1 px scale); frames left with fewer than ``min_inliers`` inliers are
+4. **Refinement**: every observation re-admitted, re-triangulated and bundle-adjusted at 2 and
+   then 1 px (Cauchy loss, 1 px scale); frames left with fewer than ``min_inliers`` inliers are
    dropped (listed as unregistered rather than placed badly).
+5. **Other seeds**: when frames stay unregistered or a closed orbit stays open, up to
+   ``attempts`` seeds in other stretches of the orbit are tried and the model with the most
+   registered frames (then inlier observations) kept. Growth across weak frames is sensitive to
+   where it starts (and to rounding: measured on the known-family orbit, the same 59 frames came
+   out at 3 % or at 17 % centre error); a model whose loop stayed open is said so in the report.
 
 The bundle adjustment and triangulation are :mod:`.sfm_geometry`'s. Pixels in the COLMAP convention.
 """
@@ -35,7 +40,8 @@ from ..errors import SatSplatError
 from .sfm_geometry import bundle_adjust, centres, reprojection_errors, triangulate
 
 GROW_PX = 2.0  # inlier threshold while the model grows (px at the input size)
-FINAL_PX = (3.0, 2.0, 1.0)  # refinement schedule
+FINAL_PX = (2.0, 1.0)  # refinement schedule
+GLOBAL_EVERY = 5  # bundle-adjust the whole model after this many new frames (or a fifth of the model)
 
 
 @dataclass
@@ -186,11 +192,12 @@ def _steps(n: int, a: int, b: int) -> int:
     return (b - a) % n
 
 
-def _seed(st: _State, closed: bool, gaps=(3, 4, 2), candidates: int = 5) -> tuple[_State, int, int, int]:
+def _seeds(st: _State, closed: bool, gaps=(3, 4, 2), candidates: int = 5) -> list[tuple[int, int, int, _State]]:
+    """Starting pairs, best first: (points, a, b, state with the pair registered and its points)."""
     import cv2
 
     cnt = np.bincount(st.frame, minlength=st.n)
-    best = None
+    found = []
     for gap in gaps:
         if gap >= st.n:
             continue
@@ -215,12 +222,12 @@ def _seed(st: _State, closed: bool, gaps=(3, 4, 2), candidates: int = 5) -> tupl
             s.R[a], s.t[a] = np.eye(3), np.zeros(3)
             s.R[b], s.t[b] = Rr, tr.ravel()
             s.triangulate(GROW_PX, min_angle=3.0)
-            if best is None or s.tri.sum() > best[0]:
-                best = (int(s.tri.sum()), a, b, s)
-    if best is None or best[0] < 20:
+            if s.tri.sum() >= 20:
+                found.append((int(s.tri.sum()), a, b, s))
+    if not found:
         raise SatSplatError("structure from motion found no pair of frames to start from: too few matches between "
                             "neighbouring frames")
-    return best[3], best[1], best[2], best[0]
+    return sorted(found, key=lambda x: -x[0])
 
 
 def _measure_drift(st: _State, chain: list[int], k: int):
@@ -285,13 +292,42 @@ def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4) -> dict:
 
 def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int, width: int, height: int,
               *, closed: bool = True, min_inliers: int = 10, skip: int = 3, local: int = 6, closure_frames: int = 10,
-              window: int = 8) -> OrbitModel:
-    """Register the ``n`` frames of an ordered orbit from track observations (module docstring)."""
+              window: int = 8, attempts: int = 3) -> OrbitModel:
+    """Register the ``n`` frames of an ordered orbit from track observations (module docstring).
+
+    When the first seed leaves frames unregistered or a closed orbit unclosed, up to ``attempts``
+    seeds in other stretches of the orbit are tried and the model with the most registered frames
+    (then the most inlier observations) is kept: where the growth has to cross weak frames, where
+    it starts decides how far it bends."""
     import time
 
     t0 = time.time()
-    st = _State(K, n, track, frame, xy, width, height)
-    st, a, b, nseed = _seed(st, closed)
+    seeds = _seeds(_State(K, n, track, frame, xy, width, height), closed)
+    tried, best = [], None
+    for nseed, a, b, st in seeds:
+        if len(tried) >= attempts:
+            break
+        if any(min(_steps(n, a, x), _steps(n, x, a)) <= window for x in tried):
+            continue  # another stretch of the orbit, not the same one again
+        tried.append(a)
+        model = _grow(st, a, b, nseed, n, closed=closed, min_inliers=min_inliers, skip=skip, local=local,
+                      closure_frames=closure_frames, window=window)
+        key = (int(model.registered.sum()), int((model.inlier & model.registered[frame]).sum()))
+        model.log["attempt"] = len(tried)
+        if best is None or key > best[0]:
+            best = (key, model)
+        if model.registered.all() and (model.log["loop_closure"].get("closed") or not closed):
+            break
+    model = best[1]
+    model.log.update(seeds_tried=tried, seconds=round(time.time() - t0, 1))
+    return model
+
+
+def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_inliers: int, skip: int, local: int,
+          closure_frames: int, window: int) -> OrbitModel:
+    import time
+
+    t0 = time.time()
     st.adjust()
     st.triangulate(GROW_PX)
     order = [a, b]
@@ -349,7 +385,7 @@ def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarra
         st.adjust(frames=order[-local:], iterations=10)
         st.filter(GROW_PX)
         st.triangulate(GROW_PX)
-        if st.reg.sum() - last_global >= max(5, st.reg.sum() // 5):
+        if st.reg.sum() - last_global >= max(GLOBAL_EVERY, st.reg.sum() // 5):
             st.adjust()
             st.filter(GROW_PX)
             st.triangulate(GROW_PX)

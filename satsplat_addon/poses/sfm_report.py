@@ -121,6 +121,9 @@ class SfmReport:
         if closure and closure.get("closed"):
             lines[0] += (f"; loop closed ({closure['common_tracks']} tracks seen at both ends, drift "
                          f"{closure['rotation_deg']:.2f} deg, scale {closure['scale']:.4f})")
+        elif closure and closure.get("reason") != "open orbit":
+            lines[0] += ("; the loop was NOT closed (drift along the orbit is uncorrected: the poses may bend; "
+                         f"{closure.get('reason', 'too few tracks seen at both ends')})")
         if self.errors is not None:
             e = self.errors
             lines.append(f"against the true poses ({e.compared} images, similarity-aligned): centre error median "
