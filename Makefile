@@ -11,6 +11,9 @@ TORCH_PIP_ARGS ?=
 OUT    ?= out/demo
 # torch on 2 shared cores: busy-waiting OpenMP threads make 2-thread runs 5-20x slower under load.
 export OMP_WAIT_POLICY ?= PASSIVE
+# --no-compile: no .pyc for the ~20,000 files of torch and its neighbours at install (about half
+# the install's time); Python compiles the few modules it imports on first use.
+PIP    := $(BIN)/python -m pip install -q --no-compile
 
 .PHONY: demo test test-reference bench clean-venv train-env
 
@@ -32,14 +35,13 @@ $(REF)/.satsplat-installed: constraints/reference.txt
 
 $(CORE): pyproject.toml constraints/core.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -c constraints/core.txt $(TORCH_PIP_ARGS) torch==2.13.0
-	$(BIN)/python -m pip install -q -c constraints/core.txt -e .
+	$(PIP) -c constraints/core.txt $(TORCH_PIP_ARGS) torch==2.13.0
+	$(PIP) -c constraints/core.txt -e .
 	touch $(CORE)
 
 # the tests also need pytest and the bpy module (synthetic scenes, the operators)
 $(STAMP): $(CORE)
-	$(BIN)/python -m pip install -q -c constraints/core.txt -e '.[dev,blender]'
+	$(PIP) -c constraints/core.txt -e '.[dev,blender]'
 	touch $(STAMP)
 
 # Optional: detector training (ultralytics + torch 2.14.1 + torchvision 0.29.1, ~5.5 GB) in .venv-train

@@ -238,3 +238,42 @@ def test_registration_through_depth_in_a_run_and_in_the_table(tiny_scene, detect
         np.savez_compressed(p.with_suffix(""), depth=np.zeros((96, 128), np.float32))
     with pytest.raises(SatSplatError, match="none of the rig's 16 renders has depth"):
         load_geometry(scene, run.frames, run.rig_objects[rig.key], renders_dir)
+
+
+def test_the_tables_searches_are_stored_and_reused_only_for_the_same_inputs(tiny_scene, detector, tmp_path,
+                                                                         monkeypatch):
+    """A rerun of the table takes every search from ``run.out/search`` (the same table, no search
+    run); a changed input (here the split), a damaged file or ``cache=False`` searches again."""
+    import satsplat_addon.pipeline.table as table_mod
+    from satsplat_addon.pipeline.table import tune_and_score
+
+    scene = load_scene(tiny_scene)
+    rig = RigConfig("circular-equidistant", 0.2, 3)
+    run = run_scene(scene, detector, RunSettings(rigs=(rig,), frames=8), tmp_path, log=lambda *a: None)
+    grid = {"group_iou": (0.4, 0.6), "fuse_iou": (0.5,)}
+    lines: list[str] = []
+    first = tune_and_score(run, "tiny", grid=grid, log=lines.append)
+    stored = {p.name for p in (tmp_path / "search").glob("*.json")}
+    assert stored == {f"{rig.key}__{label}.json" for label in ("satsplat", "satsplat-paper", "wbf")}
+    assert len(lines) == 3 and not any("stored" in ln for ln in lines)
+    calls = {"n": 0}
+    real_grid = table_mod.grid_search
+
+    def counting(*a, **k):
+        calls["n"] += 1
+        return real_grid(*a, **k)
+
+    monkeypatch.setattr(table_mod, "grid_search", counting)
+    lines.clear()
+    again = tune_and_score(run, "tiny", grid=grid, log=lines.append)
+    assert calls["n"] == 0 and all("stored" in ln for ln in lines)
+    assert json.dumps(again.to_json()) == json.dumps(first.to_json())
+    # a damaged file is searched again, and the result is the first one's
+    (tmp_path / "search" / f"{rig.key}__wbf.json").write_text("{not json")
+    repaired = tune_and_score(run, "tiny", grid=grid)
+    assert calls["n"] == 1 and json.dumps(repaired.to_json()) == json.dumps(first.to_json())
+    # another split (blocks of 4 frames, not 6) is another search: nothing stored is reused
+    tune_and_score(run, "tiny", grid=grid, block=4)
+    assert calls["n"] == 4
+    tune_and_score(run, "tiny", grid=grid, block=4, cache=False)
+    assert calls["n"] == 7

@@ -209,7 +209,7 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
                         out / sat.name, log=log, render_detector=render_detector, executor=executor)
         if sat.tune_on is None:
             result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed,
-                                                     search=setting.search)
+                                                     search=setting.search, log=log)
         else:
             result.tables[sat.name] = score_transferred(run, sat.name, result.tables[sat.tune_on])
         write_json(out / "experiment.json", result.to_json())

@@ -25,7 +25,9 @@ straddle validation and test.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -36,6 +38,7 @@ from ..evaluate.bootstrap import bootstrap_map50, paired_bootstrap
 from ..evaluate.metrics import EvalResult, evaluate_detections
 from .params_io import params_from_json, params_to_json
 from .run import NO_RIG, SceneRun
+from .search_cache import SEARCH_DIR, cached_search, search_fingerprint
 from .stages import ground_truth
 
 #: The row of SatSplatYOLO read literally (``SatSplatParams.paper()``: every safeguard off), its four
@@ -123,7 +126,11 @@ def _predict(ens, run: SceneRun, renders, geometry, frames) -> list:
 
 
 def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, block: int = 6, seed: int = 0,
-                   grid: dict | None = None, progress=None, search: str = "grid") -> SatelliteTable:
+                   grid: dict | None = None, progress=None, search: str = "grid", cache: bool = True,
+                   log=None) -> SatelliteTable:
+    """The satellite's table from ``run``: every rig's searches on the validation frames (each
+    stored under ``run.out/search`` and reused while its inputs are the same, unless ``cache`` is
+    False), the chosen parameters scored once on the test frames; ``log`` gets a line per search."""
     if search not in SEARCHES:
         raise SatSplatError(f"search must be one of {', '.join(SEARCHES)}; got {search!r}")
     gts = ground_truth(run.scene, run.frames)
@@ -152,11 +159,18 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
                 continue
             base = SatSplatParams.paper() if label == PAPER else None
             geo = geometry if label == "satsplat" else None
-            if label == "satsplat" and search == "staged":
-                s = staged_search(run.real, renders, gts, map50, split, g, progress=progress, geometry=geo)
-            else:
-                s = grid_search(run.real, renders, gts, map50, split, g, base=base, method=method, progress=progress,
-                                geometry=geo)
+            kind = "staged" if label == "satsplat" and search == "staged" else "grid"
+            searched = (partial(staged_search, run.real, renders, gts, map50, split, g, progress=progress, geometry=geo)
+                        if kind == "staged" else
+                        partial(grid_search, run.real, renders, gts, map50, split, g, base=base, method=method,
+                                progress=progress, geometry=geo))
+            fp = search_fingerprint(run.real, renders, gts, split, g, base, method, kind,
+                                    run.out / "rigs" / rig / "renders" if geo is not None else None)
+            t = time.perf_counter()
+            s, hit = cached_search(run.out / SEARCH_DIR / f"{rig}__{label}.json" if cache else None, fp, searched)
+            if log is not None:
+                log(f"  {rig} {label}: {kind} search, validation mAP@0.5 {s.val_score:.3f} "
+                    f"({'stored' if hit else f'{time.perf_counter() - t:.0f} s'})")
             ens = make_ensembler(method, s.params)
             preds = _predict(ens, run, renders, geo, test)
             rows.append(TableRow(rig, label, _evaluate(preds, gt_test), s.val_score,

@@ -10,7 +10,8 @@ The same rules as the torch path (:mod:`.projection`, :mod:`.sh`, :mod:`.tiles`,
   reach alpha 1/255 (the torch path's conservative ellipse tests, at tile size), in depth order
   (stable: equal depths keep the Gaussian order).
 * :func:`blend_forward` (parallel over tiles): per pixel the sequential front-to-back loop with
-  the ``power > 0`` and 1/255 skips, the 0.99 clamp and the stop before T falls below 1e-4.
+  the ``power > 0`` and 1/255 skips, the 0.99 clamp and the stop before T falls below 1e-4
+  (walked entry by entry over a block's pixels at once).
 * :func:`blend_backward` (parallel over tiles): per pixel back to front from the last
   contributing entry, T rebuilt by division as INRIA's backward does; the exact gradient of the
   forward (none through the 0.99 clamp). Gradients land per pair and are summed per Gaussian in
@@ -348,7 +349,13 @@ def bin_tiles(gd, cull, radii, rect, W, H, s):
 @njit(parallel=True, cache=True)
 def blend_forward(gd, tile_start, pair_gauss, W, H, s):
     """(acc (H, W, 4), T (H, W), last (H, W) one past the last contributing pair, evaluations per
-    block), for s x s blocks binned by :func:`bin_tiles`."""
+    block), for s x s blocks binned by :func:`bin_tiles`.
+
+    Each block walks its entries once, front to back, and each entry is evaluated at every pixel
+    of the block still blending (the power for the whole block first, a loop without branches
+    that compiles to SIMD, then the per-pixel rules); a pixel leaves at its own stop, the block when
+    every pixel has left. Every pixel sees the same operations in the same order as a per-pixel
+    loop, so the images are the same bits."""
     nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     acc = np.zeros((H, W, N_FEAT))
@@ -360,41 +367,54 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
         if start == end:
             continue
         px0, py0 = (tl % nx) * s, (tl // nx) * s
-        m = end - start
-        loc = np.empty((m, GD_COLS))  # the block's entries, contiguous, in depth order
-        for j in range(m):
-            loc[j] = gd[pair_gauss[start + j]]
+        bw, bh = min(s, W - px0), min(s, H - py0)
+        n = bw * bh  # the block's pixels, row-major
+        fx, fy = np.empty(n), np.empty(n)
+        for q in range(n):
+            fx[q], fy[q] = px0 + q % bw, py0 + q // bw
+        T = np.ones(n)
+        c0, c1, c2, c3 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        stop = np.zeros(n, np.int64)  # one past the pixel's last contributing entry
+        seen = np.full(n, end - start, np.int64)  # entries the pixel evaluated
+        live = np.ones(n, np.bool_)
+        power = np.empty(n)
+        n_live = n
+        for j in range(end - start):
+            g = pair_gauss[start + j]
+            mx, my, ca, cb, cc, op, cut = gd[g, 0], gd[g, 1], gd[g, 2], gd[g, 3], gd[g, 4], gd[g, 5], gd[g, 6]
+            for q in range(n):
+                dx = mx - fx[q]
+                dy = my - fy[q]
+                power[q] = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
+            for q in range(n):
+                pw = power[q]
+                if not live[q] or pw > 0.0 or pw < cut:
+                    continue
+                alpha = min(ALPHA_MAX, op * math.exp(pw))
+                if alpha < ALPHA_MIN:
+                    continue
+                test_T = T[q] * (1.0 - alpha)
+                if test_T < T_MIN:
+                    live[q] = False
+                    seen[q] = j + 1
+                    n_live -= 1
+                    continue
+                w = alpha * T[q]
+                c0[q] += w * gd[g, 7]
+                c1[q] += w * gd[g, 8]
+                c2[q] += w * gd[g, 9]
+                c3[q] += w * gd[g, 10]
+                T[q] = test_T
+                stop[q] = j + 1
+            if n_live == 0:
+                break
         ev = 0
-        for py in range(py0, min(py0 + s, H)):
-            for px in range(px0, min(px0 + s, W)):
-                T = 1.0
-                c0 = c1 = c2 = c3 = 0.0
-                stop = 0
-                j = 0
-                while j < m:
-                    dx = loc[j, 0] - px
-                    dy = loc[j, 1] - py
-                    j += 1
-                    power = -0.5 * (loc[j - 1, 2] * dx * dx + loc[j - 1, 4] * dy * dy) - loc[j - 1, 3] * dx * dy
-                    if power > 0.0 or power < loc[j - 1, 6]:
-                        continue
-                    alpha = min(ALPHA_MAX, loc[j - 1, 5] * math.exp(power))
-                    if alpha < ALPHA_MIN:
-                        continue
-                    test_T = T * (1.0 - alpha)
-                    if test_T < T_MIN:
-                        break
-                    w = alpha * T
-                    c0 += w * loc[j - 1, 7]
-                    c1 += w * loc[j - 1, 8]
-                    c2 += w * loc[j - 1, 9]
-                    c3 += w * loc[j - 1, 10]
-                    T = test_T
-                    stop = j
-                ev += j
-                acc[py, px, 0], acc[py, px, 1], acc[py, px, 2], acc[py, px, 3] = c0, c1, c2, c3
-                T_out[py, px] = T
-                last[py, px] = start + stop
+        for q in range(n):
+            py, px = py0 + q // bw, px0 + q % bw
+            acc[py, px, 0], acc[py, px, 1], acc[py, px, 2], acc[py, px, 3] = c0[q], c1[q], c2[q], c3[q]
+            T_out[py, px] = T[q]
+            last[py, px] = start + stop[q]
+            ev += seen[q]
         evals[tl] = ev
     return acc, T_out, last, evals
 
