@@ -23,6 +23,10 @@ def register(sub) -> None:
                         "full: every frame x 64 renders at radii 0.1, 0.5 and 1.0 (all satellites)")
     p.add_argument("--satellites", nargs="+", choices=list(SATELLITES), help="override the setting's satellites")
     p.add_argument("--radii", nargs="+", type=positive, default=None, help="override the setting's rig radii")
+    p.add_argument("--rigs-from", metavar="EXPERIMENT_JSON", default=None,
+                   help="instead of every rig method x radius, each satellite's --top best rigs on validation in "
+                        "this earlier experiment (e.g. the full setting for the reduced setting's best three)")
+    p.add_argument("--top", type=integer(1, 1000, "rigs"), default=3, help="how many rigs --rigs-from takes (default 3)")
     p.add_argument("--scenes", default="out/experiment/scenes",
                    help="where the satellites' scenes live or are built (the unknown one defaults to the embedded scene)")
     p.add_argument("--detector", default=str(DEFAULT_DETECTOR))
@@ -59,6 +63,12 @@ def run(args) -> int:
             raise SatSplatError(f"--radii must be positive, got {args.radii}")
         setting = replace(setting, radii=tuple(args.radii))
     setting = replace(setting, depth=setting.depth or args.depth, search=args.search)
+    if args.rigs_from:
+        from ..pipeline.experiment import best_rigs
+
+        if args.radii:
+            raise SatSplatError("--radii and --rigs-from both choose the rigs: give one of them")
+        setting = replace(setting, chosen_rigs=best_rigs(args.rigs_from, args.top))
     out = check_output_dir(args.out or f"out/experiment/{setting.name}", "experiment folder")
     executor = None
     if args.executor != "inprocess" or args.ray_address:

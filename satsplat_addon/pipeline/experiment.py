@@ -80,6 +80,18 @@ class Setting:
     grid: dict | None = None  # None: ensemble.search.DEFAULT_GRID
     depth: bool = False  # render the rigs with depth: the search then also chooses the registration
     search: str = "grid"  # 'staged': also every other SatSplatYOLO option, one at a time (table.SEARCHES)
+    # satellite -> its rigs as (method, radius), instead of rig_methods x radii (see best_rigs)
+    chosen_rigs: tuple | None = None
+
+    def rigs_for(self, sat: "Satellite", seed: int) -> tuple:
+        """The rig configurations of satellite ``sat`` (one never tuned on takes its source's)."""
+        if self.chosen_rigs is None:
+            return tuple(RigConfig(m, r, self.m, seed) for m in self.rig_methods for r in self.radii)
+        chosen = dict(self.chosen_rigs)
+        name = sat.tune_on or sat.name
+        if name not in chosen:
+            raise SatSplatError(f"no rigs were chosen for satellite {name} (chosen for: {', '.join(chosen) or 'none'})")
+        return tuple(RigConfig(m, r, self.m, seed) for m, r in chosen[name])
 
 
 SETTINGS = {
@@ -88,6 +100,31 @@ SETTINGS = {
     "reduced": Setting("reduced", frames=None, m=8, radii=(0.1, 0.5, 1.0)),
     "full": Setting("full", frames=None, m=64, radii=(0.1, 0.5, 1.0)),
 }
+
+
+def best_rigs(experiment_json: str | Path, k: int) -> tuple:
+    """Per satellite tuned in an earlier experiment (its ``experiment.json``): the (method, radius)
+    of its ``k`` best SatSplatYOLO rows on validation (ties: the table's order), best first -- to
+    run a larger setting (the full m = 64) for the configurations chosen on validation only."""
+    from ..io.atomic import read_json
+
+    if k < 1:
+        raise SatSplatError(f"the number of rigs to take must be at least 1, got {k}")
+    data = read_json(experiment_json)
+    tables = data.get("tables") if isinstance(data, dict) else None
+    if not isinstance(tables, dict):
+        raise SatSplatError("not an experiment.json (no 'tables')", experiment_json)
+    out = []
+    for name, table in tables.items():
+        if table.get("tuned_on", name) != name:
+            continue  # scored with another satellite's choices: it takes that one's rigs
+        rows = [r for r in table.get("rows", []) if r.get("method") == "satsplat" and r.get("val_map50") is not None]
+        if not rows:
+            raise SatSplatError(f"satellite {name} has no SatSplatYOLO row with a validation score", experiment_json)
+        ranked = sorted(range(len(rows)), key=lambda i: (-rows[i]["val_map50"], i))[:k]
+        configs = [RigConfig.from_key(rows[i]["rig"]) for i in ranked]
+        out.append((name, tuple((c.method, c.radius) for c in configs)))
+    return tuple(out)
 
 
 def scene_folder(sat: Satellite, scenes_dir: Path) -> Path:
@@ -142,7 +179,10 @@ class ExperimentResult:
     tables: dict[str, SatelliteTable] = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        return {"setting": self.setting.name, "tables": {k: t.to_json() for k, t in self.tables.items()}}
+        out = {"setting": self.setting.name, "tables": {k: t.to_json() for k, t in self.tables.items()}}
+        if self.setting.chosen_rigs is not None:
+            out["chosen_rigs"] = {name: [list(r) for r in rigs] for name, rigs in self.setting.chosen_rigs}
+        return out
 
 
 def _cell(v) -> str:
@@ -187,12 +227,12 @@ def table_markdown(result: ExperimentResult) -> str:
 def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path, scenes_dir: str | Path,
                    seed: int = 0, device=None, conf: float = 0.001, render_conf: float = 0.25,
                    catalogue: dict[str, Satellite] | None = None, log=print, executor=None) -> ExperimentResult:
-    """Every satellite of ``setting`` (looked up in ``catalogue``, default :data:`SATELLITES`);
-    ``executor`` (:mod:`..render.executors`, default in process) renders the rigs."""
+    """Every satellite of ``setting`` (looked up in ``catalogue``, default :data:`SATELLITES`), each
+    with its rigs (:meth:`Setting.rigs_for`); ``executor`` (:mod:`..render.executors`, default in
+    process) renders the rigs."""
     out, scenes_dir = Path(out), Path(scenes_dir)
     detector = Detector(detector_path, conf=conf)
     render_detector = Detector(detector_path, conf=render_conf)
-    rigs = tuple(RigConfig(m, r, setting.m, seed) for m in setting.rig_methods for r in setting.radii)
     result = ExperimentResult(setting)
     sats = available(setting, catalogue, log)
     names = {s.name for s in sats}
@@ -204,8 +244,8 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
         folder = ensure_scene(sat, scenes_dir, log)
         ensure_model(folder, log)
         scene = load_scene(folder)
-        run = run_scene(scene, detector, RunSettings(rigs=rigs, frames=setting.frames, device=device,
-                                                     depth=setting.depth),
+        run = run_scene(scene, detector, RunSettings(rigs=setting.rigs_for(sat, seed), frames=setting.frames,
+                                                     device=device, depth=setting.depth),
                         out / sat.name, log=log, render_detector=render_detector, executor=executor)
         if sat.tune_on is None:
             result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed,

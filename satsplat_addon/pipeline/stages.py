@@ -52,6 +52,20 @@ class RigConfig:
         unit = "" if self.radius_unit == "distance" else "w"
         return f"{self.method}_r{self.radius:g}{unit}_m{self.m}_s{self.seed}"
 
+    @classmethod
+    def from_key(cls, key: str) -> "RigConfig":
+        """The configuration a :attr:`key` names (``circular-random_r0.5_m8_s0``)."""
+        parts = str(key).split("_")
+        try:
+            method, r, m, seed = parts
+            if not (r[0] == "r" and m[0] == "m" and seed[0] == "s"):
+                raise ValueError
+            unit = "world" if r.endswith("w") else "distance"
+            return cls(method, float(r[1:].rstrip("w")), int(m[1:]), int(seed[1:]), unit)
+        except (ValueError, IndexError):
+            raise SatSplatError(f"{key!r} is not a rig key (METHOD_rRADIUS_mM_sSEED, e.g. "
+                                f"circular-random_r0.5_m8_s0)") from None
+
 
 def scene_attention(scene: Scene):
     """The attention centre of the whole orbit (all the scene's cameras, not only the selected frames)."""
