@@ -354,3 +354,66 @@ def test_loop_closure_removes_a_drift_spread_along_the_chain():
     # the first estimate of the drift (from points near either end) is close; the passes after it finish the job
     assert info["closed"] and 6.5 < info["rotation_deg"] < 9.5 and abs(info["scale"] - 1 / 1.05) < 0.02, info
     assert before.max() > 5.0 and after.max() < 0.3 and rot_after.max() < 0.05, (before.max(), after.max(), info)
+
+
+def test_edge_whitening_points_across_an_edge_and_keeps_corners_isotropic():
+    from satsplat_addon.poses.sfm_tracks import edge_whitening
+
+    # a bright half-plane whose edge runs at 30 degrees through the image centre, and a square corner
+    h, w = 120, 160
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    normal = np.array([np.cos(np.radians(120)), np.sin(np.radians(120))])  # across an edge running at 30 deg
+    edge = (((xx - 80) * normal[0] + (yy - 60) * normal[1]) > 0) * 200.0 + 20.0
+    corner = np.full((h, w), 20.0)
+    corner[60:, 80:] = 200.0
+    import cv2
+
+    grays = [cv2.GaussianBlur(im, (0, 0), 1.0).astype(np.uint8) for im in (edge, corner)]
+    W = edge_whitening(grays, np.array([0, 1]), np.array([[80.0, 60.0], [80.0, 60.0]]))
+    assert abs(abs(W[0, 0] @ normal) - 1.0) < 0.02  # row 0: across the edge, unit weight
+    assert np.linalg.norm(W[0, 1]) < 0.1  # along the edge: almost no weight
+    assert abs(W[0, 1] @ normal) < 0.03 * np.linalg.norm(W[0, 1])  # ... and along it (within 2 deg)
+    assert abs(W[0, 0] @ W[0, 1]) < 1e-9  # the two rows are orthogonal
+    assert np.linalg.norm(W[1, 1]) > 0.5  # a corner is located both ways
+    # an observation sliding along the edge is not an error after whitening; across it, it is
+    slide = 3.0 * np.array([normal[1], -normal[0]])
+    assert np.linalg.norm(W[0] @ slide) < 0.3 and np.linalg.norm(W[0] @ (3.0 * normal)) > 2.9
+
+
+def test_whitened_bundle_adjustment_ignores_slides_along_edges():
+    """Observations displaced by 2 px along a known direction each (points sliding along edges):
+    whitened by that direction, bundle adjustment from the truth stays at the truth; unwhitened it
+    moves away (the reference: the constructed scene)."""
+    from satsplat_addon.poses.sfm_geometry import bundle_adjust, reprojection_errors
+
+    cams, K, X, track, frame, xy = synthetic_orbit(24, noise=0.05, seed=3)
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    t0 = np.array([c.t for c in cams])
+    rng = np.random.default_rng(4)
+    # each point slides one way in the image (a direction per point), by an amount that grows along the orbit
+    ang = rng.uniform(0, np.pi, X.shape[0])[track]
+    along = np.stack([np.cos(ang), np.sin(ang)], 1)
+    slid = xy + along * (2.0 * np.sin(2 * np.pi * frame / 24.0))[:, None]
+    W = np.stack([np.stack([-along[:, 1], along[:, 0]], 1), 1e-3 * along], 1)
+    e, _ = reprojection_errors(K, R0, t0, X[track], frame, slid, W)
+    assert e.max() < 0.5  # whitened, the slides are (almost) not errors
+    R1, C1, _, _ = bundle_adjust(K, R0, C0, X, frame, track, slid, iterations=50, fixed=[0], whiten=W)
+    R2, C2, _, _ = bundle_adjust(K, R0, C0, X, frame, track, slid, iterations=50, fixed=[0])
+    c1, r1 = pose_errors(R1, C1, R0, C0)
+    c2, r2 = pose_errors(R2, C2, R0, C0)
+    assert c1.max() < 0.1 and r1.max() < 0.05, (c1.max(), r1.max())
+    assert c2.max() > 3 * c1.max() and r2.max() > 3 * r1.max(), (c2.max(), c1.max(), r2.max(), r1.max())
+
+
+def test_bundle_adjustment_with_every_camera_fixed_refines_the_points_only():
+    from satsplat_addon.poses.sfm_geometry import bundle_adjust
+
+    cams, K, X, track, frame, xy = synthetic_orbit(12, points=100, noise=0.0)
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+    Xp = X + np.random.default_rng(2).normal(0, 0.05, X.shape)
+    R, C, Xo, _ = bundle_adjust(K, R0, C0, Xp, frame, track, xy, iterations=30, fixed=range(12))
+    np.testing.assert_array_equal(R, R0)
+    np.testing.assert_array_equal(C, C0)
+    np.testing.assert_allclose(Xo, X, atol=1e-6)

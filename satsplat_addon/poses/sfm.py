@@ -259,15 +259,16 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
     mapper = opts.resolved_mapper()
     obs = None
     if opts.features == "flow":
-        from .sfm_tracks import flow_tracks
+        from .sfm_tracks import edge_whitening, flow_tracks
 
         track, frame, xy = flow_tracks(grays, masks, window=opts.window, closed=opts.closed,
                                        max_corners=opts.max_features, min_distance=2.0 * s, fb_px=0.3 * s,
                                        snap_px=1.0 * s)
         obs = (track, frame, (xy + 0.5) / s)  # COLMAP pixels of the input images
+        whiten = edge_whitening(grays, frame, xy) if mapper == "orbit" else None
         step(2)
     if mapper == "orbit":
-        model = _map_orbit(obs, names, intr, width, height, opts, images)
+        model = _map_orbit(obs, names, intr, width, height, opts, images, whiten)
         step(3)
         cams, xyz, rgb = _orbit_outputs(model, obs, names, intr, width, height, ims)
         result = _write_outputs(cams, xyz, rgb, images, out, names)
@@ -390,7 +391,7 @@ def _colmap_models(pycolmap, db_path: Path, work: Path, images: Path, names, gra
         raise SatSplatError(f"pycolmap failed: {e}", images) from None
 
 
-def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, images: Path):
+def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, images: Path, whiten=None):
     from .sfm_orbit import map_orbit
 
     track, frame, xy = obs
@@ -398,7 +399,7 @@ def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, imag
         raise SatSplatError("structure from motion found no features to track (images of empty space?)", images)
     K = np.array(intr.K)
     model = map_orbit(track, frame, xy, K, len(names), width, height, closed=opts.closed,
-                      min_inliers=opts.min_inliers or 10, window=opts.window)
+                      min_inliers=opts.min_inliers or 10, window=opts.window, whiten=whiten)
     if model.registered.sum() < 3:
         raise SatSplatError(f"structure from motion registered only {int(model.registered.sum())} images together: "
                             "too few matches between neighbouring frames", images)

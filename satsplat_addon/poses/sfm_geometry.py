@@ -34,19 +34,26 @@ def project(K: np.ndarray, R: np.ndarray, t: np.ndarray, X: np.ndarray, frame: n
     return uv, z
 
 
-def reprojection_errors(K, R, t, X, frame, xy):
+def reprojection_errors(K, R, t, X, frame, xy, whiten=None):
+    """Per observation: the reprojection error (px; with ``whiten`` (N, 2, 2) the norm of the
+    whitened residual, see :func:`bundle_adjust`) and the depth."""
     uv, z = project(K, R, t, X, frame)
-    return np.linalg.norm(uv - xy, axis=1), z
+    r = uv - xy
+    if whiten is not None:
+        r = np.einsum("nij,nj->ni", whiten, r)
+    return np.linalg.norm(r, axis=1), z
 
 
 def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, frame: np.ndarray, xy: np.ndarray,
-                use: np.ndarray, n_tracks: int, thr_px: float = 2.0, min_angle_deg: float = 1.5, rounds: int = 3):
+                use: np.ndarray, n_tracks: int, thr_px: float = 2.0, min_angle_deg: float = 1.5, rounds: int = 3,
+                whiten: np.ndarray | None = None):
     """Triangulate every track from its observations with ``use`` set.
 
     Returns ``X`` (n_tracks, 3), ``ok`` (n_tracks,) and ``kept`` (len(track),): the observations
     the point was triangulated from (a subset of ``use``), each within ``thr_px`` of the point's
     projection, in front of the camera. A track is ``ok`` with at least two kept observations
-    whose rays meet at ``min_angle_deg`` or more.
+    whose rays meet at ``min_angle_deg`` or more. With ``whiten`` (len(track), 2, 2) the errors
+    compared with ``thr_px`` are whitened (:func:`reprojection_errors`); the point is the DLT's.
     """
     Ki = np.linalg.inv(K)
     nrm = xy @ Ki[:2, :2].T + Ki[:2, 2]
@@ -73,7 +80,8 @@ def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, 
         okt[:] = False
         X[two[good]] = Xh[good, :3] / Xh[good, 3:4]
         okt[two[good]] = True
-        e, z = reprojection_errors(K, R, t, X[track[idx]], frame[idx], xy[idx])
+        e, z = reprojection_errors(K, R, t, X[track[idx]], frame[idx], xy[idx],
+                                   None if whiten is None else whiten[idx])
         bad = active & (~okt[track[idx]] | (z <= 0) | (e > thr_px))
         if not bad.any():
             break
@@ -136,18 +144,23 @@ def _summer(index: np.ndarray, size: int):
     A = csr_matrix((np.ones(len(index)), (index, np.arange(len(index)))), shape=(size, len(index)))
 
     def total(vals: np.ndarray) -> np.ndarray:
-        return (A @ vals.reshape(len(index), -1)).reshape((size,) + vals.shape[1:])
+        flat = vals.reshape(len(index), int(np.prod(vals.shape[1:])))  # (no -1: zero rows when all cameras are fixed)
+        return (A @ flat).reshape((size,) + vals.shape[1:])
 
     return total
 
 
 def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, cam: np.ndarray, pt: np.ndarray,
                   xy: np.ndarray, *, loss_scale: float = 1.0, iterations: int = 20, fixed=(),
-                  tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+                  tolerance: float = 1e-6, whiten: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Refine rotations ``R`` (n, 3, 3), centres ``C`` (n, 3) and points ``X`` (p, 3) from observations
     ``xy`` of point ``pt`` in camera ``cam``; returns new arrays and a summary (cost before / after,
-    iterations). Cameras without observations, and those in ``fixed``, stay where they are."""
+    iterations). Cameras without observations, and those in ``fixed``, stay where they are.
+    ``whiten`` (N, 2, 2), per observation: the pixel residual is multiplied by it before the loss (the
+    square root of the observation's information matrix, in units of 1/px: the identity for an
+    isotropic 1 px error; see :func:`edge_whitening`); None: the identity for all."""
     R, C, X = R.copy(), C.copy(), X.copy()
+    Wr = None if whiten is None else np.asarray(whiten, np.float64)
     nc, npt, no = len(R), len(X), len(cam)
     summary = {"observations": int(no), "points": int(npt), "iterations": 0}
     fx, fy = K[0, 0], K[1, 1]
@@ -174,6 +187,8 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
         z = xc[:, 2]
         safe = np.where(z > 1e-12, z, 1e-12)
         r = np.stack([fx * xc[:, 0] / safe + K[0, 2], fy * xc[:, 1] / safe + K[1, 2]], 1) - xy
+        if Wr is not None:
+            r = np.einsum("nij,nj->ni", Wr, r)
         return r, xc
 
     def cost(R, C, X):
@@ -195,6 +210,8 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
         Pj[:, 0, 2] = -fx * xc[:, 0] / z ** 2
         Pj[:, 1, 1] = fy / z
         Pj[:, 1, 2] = -fy * xc[:, 1] / z ** 2
+        if Wr is not None:
+            Pj = Wr @ Pj
         Jpt = Pj @ R[cam]
         wJpt = w[:, None, None] * Jpt
         V = pt_sum(np.swapaxes(Jpt, 1, 2) @ wJpt)

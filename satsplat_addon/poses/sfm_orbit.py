@@ -56,11 +56,11 @@ class OrbitModel:
 
 
 class _State:
-    def __init__(self, K, n, track, frame, xy, width, height):
+    def __init__(self, K, n, track, frame, xy, width, height, whiten=None):
         import pycolmap
 
         self.K, self.n = np.asarray(K, np.float64), int(n)
-        self.track, self.frame, self.xy = track, frame, xy
+        self.track, self.frame, self.xy, self.W = track, frame, xy, whiten
         self.T = int(track.max()) + 1 if len(track) else 0
         self.R = np.tile(np.eye(3), (self.n, 1, 1))
         self.t = np.zeros((self.n, 3))
@@ -83,12 +83,13 @@ class _State:
     # -- points
     def triangulate(self, thr: float, min_angle: float = 1.5) -> None:
         X, ok, kept = triangulate(self.K, self.R, self.t, self.track, self.frame, self.xy, self.reg[self.frame],
-                                  self.T, thr_px=thr, min_angle_deg=min_angle)
+                                  self.T, thr_px=thr, min_angle_deg=min_angle, whiten=self.W)
         self.X, self.tri, self.inl = X, ok, kept
 
     def filter(self, thr: float) -> None:
         idx = np.nonzero(self.reg[self.frame] & self.tri[self.track])[0]
-        e, z = reprojection_errors(self.K, self.R, self.t, self.X[self.track[idx]], self.frame[idx], self.xy[idx])
+        e, z = reprojection_errors(self.K, self.R, self.t, self.X[self.track[idx]], self.frame[idx], self.xy[idx],
+                                   None if self.W is None else self.W[idx])
         self.inl[:] = False
         self.inl[idx] = (e < thr) & (z > 0)
         cnt = np.bincount(self.track[self.inl], minlength=self.T)
@@ -119,7 +120,8 @@ class _State:
             return
         ut, pt = np.unique(self.track[idx], return_inverse=True)
         R, C, X, _ = bundle_adjust(self.K, self.R, centres(self.R, self.t), self.X[ut], self.frame[idx], pt,
-                                   self.xy[idx], iterations=iterations, fixed=fixed)
+                                   self.xy[idx], iterations=iterations, fixed=fixed,
+                                   whiten=None if self.W is None else self.W[idx])
         self.R, self.t = R, -np.einsum("nij,nj->ni", R, C)
         self.X[ut] = X
 
@@ -292,7 +294,7 @@ def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4) -> dict:
 
 def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int, width: int, height: int,
               *, closed: bool = True, min_inliers: int = 10, skip: int = 3, local: int = 6, closure_frames: int = 10,
-              window: int = 8, attempts: int = 3) -> OrbitModel:
+              window: int = 8, attempts: int = 3, whiten: np.ndarray | None = None) -> OrbitModel:
     """Register the ``n`` frames of an ordered orbit from track observations (module docstring).
 
     When the first seed leaves frames unregistered or a closed orbit unclosed, up to ``attempts``
@@ -302,7 +304,7 @@ def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarra
     import time
 
     t0 = time.time()
-    seeds = _seeds(_State(K, n, track, frame, xy, width, height), closed)
+    seeds = _seeds(_State(K, n, track, frame, xy, width, height, whiten), closed)
     tried, best = [], None
     for nseed, a, b, st in seeds:
         if len(tried) >= attempts:

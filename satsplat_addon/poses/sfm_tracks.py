@@ -236,3 +236,40 @@ def flow_tracks(grays: list[np.ndarray], masks: list[np.ndarray | None], window:
     track = np.unique(tr[two], return_inverse=True)[1].astype(np.int64)
     order = np.lexsort((oframe[two], track))
     return track[order], oframe[two][order].astype(np.int64), oxy[two][order]
+
+
+def edge_whitening(grays: list[np.ndarray], frame: np.ndarray, xy: np.ndarray, window: int = 7,
+                   floor: float = 1e-3) -> np.ndarray:
+    """(N, 2, 2) whitening matrices of observations ``xy`` (OpenCV pixels) in ``frame``: the image's
+    structure tensor over the LK window at each observation, normalised by its larger eigenvalue.
+
+    A corner on an edge (a straight silhouette, a shadow line) is located across the edge but slides
+    along it as the view changes (the aperture problem: forward-backward flow checks pass, the
+    error is consistent). Row 0 is the unit vector across the edge (weight 1), row 1 the one along it
+    scaled by sqrt(lambda_min / lambda_max) (at least sqrt(``floor``)): the residual along an edge
+    counts as much as its share of the local texture allows, the residual at a true corner
+    (both eigenvalues alike) as an isotropic 1 px error.
+    """
+    import cv2
+
+    W = np.zeros((len(frame), 2, 2))
+    for f in np.unique(frame):
+        o = np.nonzero(frame == f)[0]
+        g = grays[f]
+        ev = cv2.cornerEigenValsAndVecs(g.astype(np.float32) / 255.0, int(window), 3)
+        h, w = g.shape
+        xi = np.clip(np.round(xy[o, 0]).astype(int), 0, w - 1)
+        yi = np.clip(np.round(xy[o, 1]).astype(int), 0, h - 1)
+        e = ev[yi, xi].astype(np.float64)  # lambda1, lambda2 (unordered), eigenvector 1, eigenvector 2
+        swap = e[:, 1] > e[:, 0]
+        big = np.where(swap, e[:, 1], e[:, 0])
+        small = np.where(swap, e[:, 0], e[:, 1])
+        across = np.where(swap[:, None], e[:, 4:6], e[:, 2:4])
+        across /= np.linalg.norm(across, axis=1, keepdims=True) + 1e-12
+        flat = big <= 1e-12  # no texture at all: isotropic
+        across[flat] = (1.0, 0.0)
+        along = np.stack([-across[:, 1], across[:, 0]], 1)
+        ratio = np.where(flat, 1.0, small / np.maximum(big, 1e-12))
+        W[o, 0] = across
+        W[o, 1] = along * np.sqrt(np.clip(ratio, floor, 1.0))[:, None]
+    return W
