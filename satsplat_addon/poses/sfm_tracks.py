@@ -238,10 +238,12 @@ def flow_tracks(grays: list[np.ndarray], masks: list[np.ndarray | None], window:
     return track[order], oframe[two][order].astype(np.int64), oxy[two][order]
 
 
-def edge_whitening(grays: list[np.ndarray], frame: np.ndarray, xy: np.ndarray, window: int = 7,
+def edge_whitening(grays: list[np.ndarray], frame: np.ndarray, xy: np.ndarray, window: int = 5,
                    floor: float = 1e-3) -> np.ndarray:
     """(N, 2, 2) whitening matrices of observations ``xy`` (OpenCV pixels) in ``frame``: the image's
-    structure tensor over the LK window at each observation, normalised by its larger eigenvalue.
+    structure tensor over ``window`` px at each observation, normalised by its larger eigenvalue
+    (5 px measured best on the default scene: 7 and 9 px, 0.52 and 0.56 % centre error from the
+    truth; 3 px 0.57 %; 5 px 0.46 %).
 
     A corner on an edge (a straight silhouette, a shadow line) is located across the edge but slides
     along it as the view changes (the aperture problem: forward-backward flow checks pass, the
