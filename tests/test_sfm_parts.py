@@ -417,3 +417,36 @@ def test_bundle_adjustment_with_every_camera_fixed_refines_the_points_only():
     np.testing.assert_array_equal(R, R0)
     np.testing.assert_array_equal(C, C0)
     np.testing.assert_allclose(Xo, X, atol=1e-6)
+
+
+def test_orbit_mapper_with_whitening_is_not_bent_by_points_sliding_along_edges():
+    """Half of the points slide along a near-vertical edge direction of their own as the view moves
+    (0.5 px a frame), as corners on the straight vertical silhouettes of a bus do: whitened by
+    those directions the orbit mapper places the cameras as from clean tracks; unwhitened it bends."""
+    pytest.importorskip("pycolmap")
+    from satsplat_addon.poses.sfm_orbit import map_orbit
+
+    cams, K, X, track, frame, xy = synthetic_orbit(36, points=1500, visible=5, noise=0.3, seed=2)
+    rng = np.random.default_rng(7)
+    slides = rng.random(len(X)) < 0.5
+    ang = np.pi / 2 + rng.normal(0, 0.2, len(X))
+    along = np.stack([np.cos(ang), np.sin(ang)], 1)[track]
+    first = np.full(len(X), 10 ** 6)
+    np.minimum.at(first, track, np.where(frame > 30, frame - 36, frame))  # the track's first frame, across the wrap
+    offset = (np.where(frame - first[track] > 18, frame - 36, frame) - first[track]).astype(float)
+    slid = xy + (slides[track] * 0.5 * offset)[:, None] * along
+    W = np.tile(np.eye(2), (len(track), 1, 1))
+    W[slides[track]] = np.stack([np.stack([-along[:, 1], along[:, 0]], 1), 0.03 * along], 1)[slides[track]]
+    R0 = np.array([c.R for c in cams])
+    C0 = np.array([c.center for c in cams])
+
+    def errors(m):
+        return pose_errors(m.R, -np.einsum("nji,nj->ni", m.R, m.t), R0, C0)
+
+    white = map_orbit(track, frame, slid, K, 36, 320, 240, window=5, whiten=W)
+    plain = map_orbit(track, frame, slid, K, 36, 320, 240, window=5)
+    assert white.registered.all()
+    cw, rw = errors(white)
+    cp, rp = errors(plain) if plain.registered.all() else (np.array([np.inf]), np.array([np.inf]))
+    assert np.median(cw) < 0.15 and cw.max() < 0.4 and rw.max() < 0.15, (np.median(cw), cw.max(), rw.max())
+    assert np.median(cp) > 2 * np.median(cw), (np.median(cp), np.median(cw))
