@@ -154,6 +154,13 @@ def test_a_satellite_never_tuned_on_takes_another_ones_choices(tiny_scene, tmp_p
     if not src.row(rig, "satsplat-guarded").params["applied"]:  # the source's decision travels too
         assert cad.row(rig, "satsplat-guarded").test.map50 == cad.row("-", "real").test.map50
     assert all(np.isnan(r.val_map50) for r in cad.rows)
+    # every row still has its interval and its paired test against the real frames, over all frames
+    for r in cad.rows:
+        assert r.ci["low"] <= r.test.map50 + 1e-9 and r.test.map50 <= r.ci["high"] + 1e-9
+        assert r.vs_real["low"] <= r.vs_real["estimate"] <= r.vs_real["high"]
+    assert cad.row("-", "real").vs_real["estimate"] == 0 and cad.row("-", "real").vs_real["p_value"] == 1.0
+    gap = cad.row(rig, "satsplat").test.map50 - cad.row("-", "real").test.map50
+    assert cad.row(rig, "satsplat").vs_real["estimate"] == pytest.approx(gap, abs=1e-9)
     # scored on every frame with the source's parameters: recompute independently
     scene = load_scene(tmp_path / "scenes" / "tiny")
     frames = scene.select(8)

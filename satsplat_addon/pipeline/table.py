@@ -193,19 +193,23 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
     return SatelliteTable(satellite, split, rows, best, test_frames=tuple(test))
 
 
-def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable) -> SatelliteTable:
+def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, block: int = 6) -> SatelliteTable:
     """Score every frame of ``run`` with the parameters ``source`` chose on its own validation frames.
 
     Nothing is tuned on this satellite: each rig's SatSplatYOLO and WBF rows use the source's
     parameters for the same rig (rigs the source lacks are left out), and the best rig is the
-    source's. ``val_map50`` is NaN throughout.
+    source's. ``val_map50`` is NaN throughout; every row carries its 95 % block-bootstrap interval
+    and the paired test against the real frames over all the frames (blocks of ``block`` frames).
     """
     gts = ground_truth(run.scene, run.frames)
     frames = list(range(len(run.frames)))
+    real = [run.real[i] for i in frames]
     rows = []
     for (rig, method), results in run.results.items():
         if rig == NO_RIG:
-            rows.append(TableRow(rig, method, _evaluate([r.detections for r in results], gts), float("nan")))
+            preds = [r.detections for r in results]
+            rows.append(TableRow(rig, method, _evaluate(preds, gts), float("nan"), {},
+                                 *_uncertainty(preds, real, gts, block)))
     for rig in run.rigs:
         geometry = None
         for label in ("satsplat", GUARDED, PAPER, "wbf"):
@@ -224,8 +228,8 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable) -> 
                 preds = _predict(ens, run, run.renders[rig], geometry if _method(label) == "satsplat" else None,
                                  frames)
             else:
-                preds = [run.real[i] for i in frames]
+                preds = real
             rows.append(TableRow(rig, label, _evaluate(preds, gts), float("nan"),
-                                 {**chosen, "from": source.satellite}))
+                                 {**chosen, "from": source.satellite}, *_uncertainty(preds, real, gts, block)))
     return SatelliteTable(satellite, None, rows, source.best_rig, tuned_on=source.satellite,
                           test_frames=tuple(frames))
