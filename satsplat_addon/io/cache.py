@@ -38,6 +38,12 @@ def _canonical(obj):
     return obj
 
 
+def canonical(obj):
+    """Plain data as :func:`fingerprint` hashes it (arrays replaced by their digests): a part
+    shared by many fingerprints can be converted once and passed in this form."""
+    return _canonical(obj)
+
+
 def fingerprint(*parts) -> str:
     """A stable SHA-256 of plain data (dicts, lists, numbers, strings, numpy arrays)."""
     blob = json.dumps(_canonical(list(parts)), sort_keys=True, separators=(",", ":"), default=str)

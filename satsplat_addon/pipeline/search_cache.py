@@ -18,7 +18,7 @@ from pathlib import Path
 from ..ensemble.search import SearchResult, Split
 from ..errors import SatSplatError
 from ..io.atomic import read_json, write_json
-from ..io.cache import MANIFEST_NAME, file_digest, fingerprint
+from ..io.cache import MANIFEST_NAME, canonical, file_digest, fingerprint
 from .params_io import params_from_json, params_to_json
 
 SEARCH_DIR = "search"
@@ -43,16 +43,23 @@ def _dets(dets) -> list:
     return [[d.boxes, d.classes, d.scores] for d in dets]
 
 
-def search_fingerprint(real, renders, gts, split: Split, grid: dict | None, base, method: str, search: str,
+def search_data(real, renders, gts) -> dict:
+    """A rig's search data (the real frames' and the renders' detections, the ground truth) in the
+    fingerprint's canonical form (arrays as their digests): hashed once per rig for all its searches."""
+    return canonical({"real": _dets(real), "renders": [_dets(r) for r in renders],
+                       "gts": [[g.boxes, g.classes] for g in gts]})
+
+
+def search_fingerprint(data: dict, split: Split, grid: dict | None, base, method: str, search: str,
                        renders_dir: Path | None = None) -> str:
-    """The fingerprint of one search's inputs (``renders_dir``: the rig's render folder, whose
-    manifest stands for the depth maps when the registration reads them)."""
+    """The fingerprint of one search's inputs: ``data`` (:func:`search_data`) and the rest
+    (``renders_dir``: the rig's render folder, whose manifest stands for the depth maps when the
+    registration reads them)."""
     manifest = None
     if renders_dir is not None and (renders_dir / MANIFEST_NAME).exists():
         manifest = file_digest(renders_dir / MANIFEST_NAME)
     return fingerprint({
-        "real": _dets(real), "renders": [_dets(r) for r in renders],
-        "gts": [[g.boxes, g.classes] for g in gts], "split": [list(split.val), list(split.test)],
+        **data, "split": [list(split.val), list(split.test)],
         "grid": {k: list(v) for k, v in (grid or {}).items()}, "base": None if base is None else repr(base),
         "method": method, "search": search, "renders_manifest": manifest, "code": code_digest()})
 

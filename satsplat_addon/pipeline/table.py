@@ -38,7 +38,7 @@ from ..evaluate.bootstrap import bootstrap_map50, paired_bootstrap
 from ..evaluate.metrics import EvalResult, evaluate_detections
 from .params_io import params_from_json, params_to_json
 from .run import NO_RIG, SceneRun
-from .search_cache import SEARCH_DIR, cached_search, search_fingerprint
+from .search_cache import SEARCH_DIR, cached_search, search_data, search_fingerprint
 from .stages import ground_truth
 
 #: The row of SatSplatYOLO read literally (``SatSplatParams.paper()``: every safeguard off), its four
@@ -152,6 +152,7 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
         renders = run.renders[rig]
         geometry = run.geometry(rig)
         thresholds = {**(grid or DEFAULT_GRID), **(REGISTRATION_AXIS if geometry is not None else {})}
+        data = search_data(run.real, renders, gts) if cache else {}
         # the literal row stays the paper's method: the 2D offset, its four thresholds tuned
         for label, g in (("satsplat", thresholds), (PAPER, grid or DEFAULT_GRID), ("wbf", WBF_GRID)):
             method = _method(label)
@@ -164,7 +165,7 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
                         if kind == "staged" else
                         partial(grid_search, run.real, renders, gts, map50, split, g, base=base, method=method,
                                 progress=progress, geometry=geo))
-            fp = search_fingerprint(run.real, renders, gts, split, g, base, method, kind,
+            fp = search_fingerprint(data, split, g, base, method, kind,
                                     run.out / "rigs" / rig / "renders" if geo is not None else None)
             t = time.perf_counter()
             s, hit = cached_search(run.out / SEARCH_DIR / f"{rig}__{label}.json" if cache else None, fp, searched)
