@@ -44,12 +44,14 @@ def test_experiment_quick_setting_runs_on_the_embedded_scene(tmp_path, capsys):
     out = tmp_path / "exp"
     assert main(["experiment", "--setting", "quick", "--out", str(out), "--scenes", str(tmp_path / "scenes")]) == 0
     table = (out / "table.md").read_text()
-    for label in ("real frames", "image TTA", "circular-random", "circular-equidistant", "spherical-random",
-                  "spherical-fibonacci"):
+    for label in ("real frames", "image TTA", "part map", "part map + frames", "circular-random",
+                  "circular-equidistant", "spherical-random", "spherical-fibonacci"):
         assert f"| {label} |" in table
     res = json.loads((out / "experiment.json").read_text())["tables"]["unknown"]
     assert res["tuned_on"] == "unknown" and not set(res["split"]["val"]) & set(res["split"]["test"])
-    assert len(res["rows"]) == 2 + 4 * 4  # real, TTA, then SatSplatYOLO, guarded, literal and WBF per rig
+    # real, TTA, the part map alone and fused; then per rig SatSplatYOLO, guarded, + part map, literal, WBF
+    assert len(res["rows"]) == 4 + 4 * 5 and "partmap_skipped" not in res
+    assert (out / "unknown" / "partmap" / "partmap.ply").is_file()
     assert "table ->" in capsys.readouterr().out
 
 

@@ -126,6 +126,8 @@ def test_experiment_table_tunes_on_validation_and_scores_on_test(tiny_scene, tmp
     assert table.row("-", "real").test.map50 == pytest.approx(direct.map50, abs=1e-12)
     md = (tmp_path / "exp" / "table.md").read_text()
     assert "real frames" in md and "circular-equidistant" in md
+    # the toy detector's boxes miss the model: the part map is left out, and the table says why
+    assert "fall on the model" in table.partmap_skipped and "unknown: no part-map rows:" in md
     assert json.loads((tmp_path / "exp" / "experiment.json").read_text())["tables"]["unknown"]["best_rig"]
 
 

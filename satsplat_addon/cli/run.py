@@ -14,7 +14,7 @@ def add_run_arguments(p, scene_default=None) -> None:
     """The options of a run; their defaults are the core's (RigConfig, the detector's thresholds, the report)."""
     from ..detect.detector import DEFAULT_CONF, DEFAULT_IOU, EVAL_CONF
     from ..pipeline.report import REPORT_FRAMES
-    from ..pipeline.run import ALL_METHODS
+    from ..pipeline.run import ALL_METHODS, KNOWN_METHODS
     from ..pipeline.stages import RigConfig
     from ..rig.rigs import METHODS
 
@@ -30,8 +30,9 @@ def add_run_arguments(p, scene_default=None) -> None:
     p.add_argument("--m", type=integer(1, M_MAX, "cameras"), default=rig.m, help="novel cameras per real camera")
     p.add_argument("--seed", type=seed, default=rig.seed)
     p.add_argument("--frames", type=count, help="use this many evenly spaced frames (default: all)")
-    p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS,
-                   help="ensemble methods to run and compare")
+    p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=KNOWN_METHODS,
+                   help="ensemble methods to run and compare (partmap: the whole orbit's detections lifted into "
+                        "the 3DGS model, alone and fused with each frame's; not run unless named)")
     p.add_argument("--params", help="JSON file of ensemble parameters (e.g. tuned by `satsplat experiment`)")
     p.add_argument("--conf", type=fraction, default=EVAL_CONF,
                    help="detector confidence threshold on the real frames (default %(default)s, as for evaluation)")

@@ -2,7 +2,9 @@
 
 Rows: the four rig methods x radii (fractions of the mean camera distance to the attention
 centre, i.e. of the inspection range: 0.1, 0.5, 1.0 in the full setting), each with SatSplatYOLO
-and WBF tuned on the validation frames, plus the real frames alone and image-space TTA.
+and WBF tuned on the validation frames, SatSplatYOLO plus the 3D part map (``satsplat+partmap``),
+plus the real frames alone, image-space TTA, and the part map alone and fused with the frames
+(``partmap``, ``partmap-fused``: the whole orbit's detections voted in the 3DGS model).
 Columns: precision, recall, mAP@0.5, mAP@0.5:0.95 on the test frames, per satellite:
 
 * ``known``      a known-family design (seed 777) that the detector never saw (its training
@@ -32,7 +34,7 @@ from ..detect import Detector
 from ..errors import SatSplatError
 from ..io.atomic import write_json, write_text
 from ..rig.rigs import METHODS
-from .run import NO_RIG, RunSettings, run_scene
+from .run import ALL_METHODS, NO_RIG, RunSettings, run_scene
 from .scene import load_scene
 from .stages import RigConfig
 from .table import SatelliteTable, score_transferred, tune_and_score
@@ -40,6 +42,14 @@ from .table import SatelliteTable, score_transferred, tune_and_score
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SCENE = REPO / "assets" / "default_scene"
 SHARED_DATA = Path(os.environ.get("SATSPLAT_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+#: Every method of a run, the part map included.
+EXPERIMENT_METHODS = ALL_METHODS + ("partmap",)
+
+#: How the table names the rows without a rig.
+NO_RIG_LABELS = {"real": "real frames", "tta": "image TTA", "partmap": "part map",
+                 "partmap-fused": "part map + frames"}
 
 
 @dataclass(frozen=True)
@@ -198,7 +208,8 @@ def table_markdown(result: ExperimentResult) -> str:
         for r in t.rows:
             if (r.rig, r.method) not in keys:
                 keys.append((r.rig, r.method))
-    keys.sort(key=lambda k: (k[0] != NO_RIG, k[0], k[1]))
+    order = list(NO_RIG_LABELS)
+    keys.sort(key=lambda k: (k[0] != NO_RIG, k[0], order.index(k[1]) if k[1] in order else len(order), k[1]))
     for rig, method in keys:
         cells = []
         for s in sats:
@@ -208,7 +219,7 @@ def table_markdown(result: ExperimentResult) -> str:
             except StopIteration:
                 cells += ["-"] * 4
         if rig == NO_RIG:
-            label, radius = "real frames" if method == "real" else "image TTA", "-"
+            label, radius = NO_RIG_LABELS.get(method, method), "-"
         else:
             label, radius = rig.split("_r")[0], rig.split("_r")[1].split("_")[0]
         lines.append(f"| {label} | {radius} | {method} | " + " | ".join(cells) + " |")
@@ -221,6 +232,8 @@ def table_markdown(result: ExperimentResult) -> str:
         else:
             lines.append(f"{s}: tuned on {len(t.split.val)} validation frames, scored on {len(t.split.test)} "
                          f"disjoint test frames.")
+        if t.partmap_skipped is not None:
+            lines.append(f"{s}: no part-map rows: {t.partmap_skipped}")
     return "\n".join(lines)
 
 
@@ -244,8 +257,8 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
         folder = ensure_scene(sat, scenes_dir, log)
         ensure_model(folder, log)
         scene = load_scene(folder)
-        run = run_scene(scene, detector, RunSettings(rigs=setting.rigs_for(sat, seed), frames=setting.frames,
-                                                     device=device, depth=setting.depth),
+        run = run_scene(scene, detector, RunSettings(rigs=setting.rigs_for(sat, seed), methods=EXPERIMENT_METHODS,
+                                                     partmap_optional=True, frames=setting.frames, device=device, depth=setting.depth),
                         out / sat.name, log=log, render_detector=render_detector, executor=executor)
         if sat.tune_on is None:
             result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed,

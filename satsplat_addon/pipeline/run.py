@@ -21,11 +21,16 @@ from ..evaluate.metrics import EvalResult, evaluate_detections
 from ..io.atomic import write_json
 from ..io.cache import file_digest
 from ..io.progress import ProgressCallback
+from .partmap_stage import partmap_boxes, partmap_results
 from .scene import Scene
 from .stages import (RigConfig, as_dict, detect_real, frame_names, ground_truth, load_geometry, load_images,
                      make_rig, render_and_detect, scene_attention)
 
 ALL_METHODS = ("real", "tta", "satsplat", "wbf")
+#: Methods a run gives only when asked for: ``partmap`` (the whole orbit lifted into the 3DGS model,
+#: :mod:`.partmap_stage`) adds the results ``partmap`` and ``partmap-fused``.
+OPTIONAL_METHODS = ("partmap",)
+KNOWN_METHODS = ALL_METHODS + OPTIONAL_METHODS
 PER_RIG = ("satsplat", "wbf")
 NO_RIG = "-"
 
@@ -41,11 +46,14 @@ class RunSettings:
     tta: TTAParams = field(default_factory=TTAParams)
     device: str | None = None  # renderer device (None: CPU tensors as read)
     depth: bool = False  # also render each rig camera's depth (registration 'depth'; implied by it)
+    # 'partmap' that cannot be lifted (e.g. no confident detection on the model): False, the run
+    # stops with the reason; True, its rows are left out and the reason kept (SceneRun.partmap_skipped)
+    partmap_optional: bool = False
 
     def __post_init__(self) -> None:
-        bad = [m for m in self.methods if m not in ALL_METHODS]
+        bad = [m for m in self.methods if m not in KNOWN_METHODS]
         if bad:
-            raise SatSplatError(f"unknown ensemble method(s) {bad}; choose from {', '.join(ALL_METHODS)}")
+            raise SatSplatError(f"unknown ensemble method(s) {bad}; choose from {', '.join(KNOWN_METHODS)}")
         if any(m in PER_RIG for m in self.methods) and not self.rigs:
             raise SatSplatError("the satsplat and wbf methods need at least one rig")
 
@@ -74,6 +82,8 @@ class SceneRun:
     timings: dict[str, float]
     rig_objects: dict = field(default_factory=dict)  # rig key -> its Rig (cameras, parents)
     depth_rigs: tuple = ()  # rig keys rendered with depth
+    partmap: list | None = None  # per frame, the part map's boxes (method 'partmap'), else None
+    partmap_skipped: str | None = None  # why the part map was left out (RunSettings.partmap_optional)
 
     def geometry(self, key: str) -> list | None:
         """Rig ``key``'s per-frame geometry (cameras and render depth) read from disk, or None when
@@ -166,8 +176,23 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
         timings["tta"] = time.perf_counter() - t
     renders: dict[str, list] = {}
     rigs: dict = {}
-    if settings.rigs:
+    partmap = partmap_skipped = None
+    if settings.rigs or "partmap" in settings.methods:
         model, model_id = load_model(scene, settings.device)
+    if "partmap" in settings.methods:
+        t = time.perf_counter()
+        cams = [scene.cameras[i] for i in frames]
+        try:
+            partmap = partmap_boxes(model, model_id, cams, real, out, progress=progress, log=log)
+        except SatSplatError as e:
+            if not settings.partmap_optional:
+                raise
+            partmap_skipped = str(e)
+            log(f"  part map: left out ({e})")
+        else:
+            results.update({(NO_RIG, m): v for m, v in partmap_results(real, partmap).items()})
+        timings["partmap"] = time.perf_counter() - t
+    if settings.rigs:
         for cfg in settings.rigs:
             t = time.perf_counter()
             rig_out = out / "rigs" / cfg.key
@@ -183,6 +208,6 @@ def run_scene(scene: Scene, detector: Detector, settings: RunSettings, out: str 
     metrics = score_results(scene, frames, results)
     timings["total"] = time.perf_counter() - t0
     run = SceneRun(scene, out, frames, names, real, renders, results, metrics, {c.key: c for c in settings.rigs},
-                   timings, rigs, tuple(rigs) if settings.wants_depth else ())
+                   timings, rigs, tuple(rigs) if settings.wants_depth else (), partmap, partmap_skipped)
     write_json(out / "results.json", run.to_json(), indent=None)
     return run

@@ -37,6 +37,7 @@ from ..errors import SatSplatError
 from ..evaluate.bootstrap import bootstrap_map50, paired_bootstrap
 from ..evaluate.metrics import EvalResult, evaluate_detections
 from .params_io import params_from_json, params_to_json
+from .partmap_stage import fuse_detections
 from .run import NO_RIG, SceneRun
 from .search_cache import SEARCH_DIR, cached_search, search_data, search_fingerprint
 from .stages import ground_truth
@@ -48,6 +49,10 @@ PAPER = "satsplat-paper"
 #: SatSplatYOLO behind a validation guard: the tuned ensemble where it beat the real frames on the
 #: validation frames, the real frames unchanged where it did not (decided per rig, on validation only).
 GUARDED = "satsplat-guarded"
+
+#: SatSplatYOLO's output (the rig's tuned row) plus the part map's boxes it misses: the local rig
+#: ensemble, then the whole orbit (runs with the ``partmap`` method only; nothing more is tuned).
+WITH_PARTMAP = "satsplat+partmap"
 
 #: Bootstrap replicates of every interval and paired test.
 N_BOOT = 1000
@@ -62,7 +67,11 @@ def _num(v) -> float | None:
 
 
 def _method(label: str) -> str:
-    return "satsplat" if label in (PAPER, GUARDED) else label
+    return "satsplat" if label in (PAPER, GUARDED, WITH_PARTMAP) else label
+
+
+def _with_partmap(preds: list, run: SceneRun, frames: list) -> list:
+    return [fuse_detections(p, run.partmap[i]) for p, i in zip(preds, frames)]
 
 
 def _evaluate(preds, gts) -> EvalResult:
@@ -100,6 +109,7 @@ class SatelliteTable:
     best_rig: str | None  # chosen on validation
     tuned_on: str | None = None  # the satellite whose validation frames chose the parameters (None: this one)
     test_frames: tuple = ()
+    partmap_skipped: str | None = None  # why the part-map rows are missing (a run that asked for them)
 
     def row(self, rig: str, method: str) -> TableRow:
         return next(r for r in self.rows if r.rig == rig and r.method == method)
@@ -107,8 +117,11 @@ class SatelliteTable:
     def to_json(self) -> dict:
         split = ({"val": list(self.split.val), "test": list(self.split.test)} if self.split is not None
                  else {"val": [], "test": list(self.test_frames)})
-        return {"satellite": self.satellite, "split": split, "tuned_on": self.tuned_on or self.satellite,
-                "best_rig": self.best_rig, "rows": [r.to_json() for r in self.rows]}
+        out = {"satellite": self.satellite, "split": split, "tuned_on": self.tuned_on or self.satellite,
+               "best_rig": self.best_rig, "rows": [r.to_json() for r in self.rows]}
+        if self.partmap_skipped is not None:
+            out["partmap_skipped"] = self.partmap_skipped
+        return out
 
 
 def _uncertainty(preds, real, gts, block: int) -> tuple[dict, dict]:
@@ -189,9 +202,15 @@ def tune_and_score(run: SceneRun, satellite: str, val_fraction: float = 0.5, blo
                                      {"chosen": s.best, "all": params_to_json(s.params),
                                       "applied": bool(use), "val_gain": gain.to_json()},
                                      *_uncertainty(guarded, real_test, gt_test, block)))
+                if run.partmap is not None:
+                    fused = _with_partmap(preds, run, test)
+                    rows.append(TableRow(rig, WITH_PARTMAP, _evaluate(fused, gt_test),
+                                         map50(_with_partmap(val_preds, run, val), gt_val),
+                                         {"chosen": s.best, "all": params_to_json(s.params)},
+                                         *_uncertainty(fused, real_test, gt_test, block)))
     sat_rows = [r for r in rows if r.method == "satsplat" and np.isfinite(r.val_map50)]
     best = max(sat_rows, key=lambda r: r.val_map50).rig if sat_rows else None
-    return SatelliteTable(satellite, split, rows, best, test_frames=tuple(test))
+    return SatelliteTable(satellite, split, rows, best, test_frames=tuple(test), partmap_skipped=run.partmap_skipped)
 
 
 def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, block: int = 6) -> SatelliteTable:
@@ -213,10 +232,12 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, blo
                                  *_uncertainty(preds, real, gts, block)))
     for rig in run.rigs:
         geometry = None
-        for label in ("satsplat", GUARDED, PAPER, "wbf"):
+        for label in ("satsplat", GUARDED, WITH_PARTMAP, PAPER, "wbf"):
             try:
                 chosen = source.row(rig, label).params
             except StopIteration:
+                continue
+            if label == WITH_PARTMAP and run.partmap is None:
                 continue
             params = params_from_json(_method(label), chosen["all"])
             ens = make_ensembler(_method(label), params)
@@ -230,7 +251,9 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, blo
                                  frames)
             else:
                 preds = real
+            if label == WITH_PARTMAP:
+                preds = _with_partmap(preds, run, frames)
             rows.append(TableRow(rig, label, _evaluate(preds, gts), float("nan"),
                                  {**chosen, "from": source.satellite}, *_uncertainty(preds, real, gts, block)))
     return SatelliteTable(satellite, None, rows, source.best_rig, tuned_on=source.satellite,
-                          test_frames=tuple(frames))
+                          test_frames=tuple(frames), partmap_skipped=run.partmap_skipped)
