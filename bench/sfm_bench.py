@@ -15,6 +15,8 @@ errors after a similarity alignment:
 
 - ``flow+K``: the default: flow tracks and the orbit mapper, the known intrinsics from the
   scene's scene.json held fixed;
+- ``flow+K+patch``: the same, then two rounds of reference-patch re-location (``patch_rounds=2``;
+  not run unless named);
 - ``flow+K+priors``: plus pose priors from a noisy nominal trajectory: the true centres with
   Gaussian noise of 5 % of the mean range per axis, given with that sigma (reported apart: the
   issue's targets are for images alone; the orbit mapper uses priors only to put the model in
@@ -59,8 +61,8 @@ SCENES = {
     "cw_nmc": ["--trajectory", "cw-nmc"],
     "sentinel6": "cad",
 }
-CONFIGS = ("flow+K", "flow+K+priors", "flow", "corners+K", "tracks+K", "sift-seq")
-DEFAULT_CONFIGS = ("flow+K", "flow+K+priors", "flow", "corners+K", "tracks+K")
+CONFIGS = ("flow+K", "flow+K+patch", "flow+K+priors", "flow", "corners+K", "tracks+K", "sift-seq")
+DEFAULT_CONFIGS = ("flow+K", "flow+K+patch", "flow+K+priors", "flow", "corners+K", "tracks+K")
 
 
 def scene_path(name: str, a) -> Path | None:
@@ -97,7 +99,8 @@ def options(config: str, scene: Path, priors: Path | None, threads: int) -> SfmO
     intr = read_intrinsics(scene / "scene.json") if "+K" in config else None
     features = config.split("+")[0]
     return SfmOptions(features=features, intrinsics=intr, window=8 if features == "flow" else 6,
-                      priors=str(priors) if "priors" in config else None, threads=threads)
+                      priors=str(priors) if "priors" in config else None, threads=threads,
+                      patch_rounds=2 if "patch" in config else 0)
 
 
 def run_one(scene: Path, config: str, out: Path, priors: Path | None, threads: int) -> dict:

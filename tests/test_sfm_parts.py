@@ -450,3 +450,72 @@ def test_orbit_mapper_with_whitening_is_not_bent_by_points_sliding_along_edges()
     cp, rp = errors(plain) if plain.registered.all() else (np.array([np.inf]), np.array([np.inf]))
     assert np.median(cw) < 0.15 and cw.max() < 0.4 and rw.max() < 0.15, (np.median(cw), cw.max(), rw.max())
     assert np.median(cp) > 2 * np.median(cw), (np.median(cp), np.median(cw))
+
+
+def _plane_views(angles_deg, n_frames, seed=0):
+    """A textured plane z = 0 (Gaussian blobs) seen from cameras 10 units away on an arc around the
+    y axis, rendered exactly (each pixel's ray meets the plane); frames past the arc are black."""
+    rng = np.random.default_rng(seed)
+    cx, cy, amp = rng.uniform(-4, 4, 120), rng.uniform(-3, 3, 120), rng.uniform(40, 200, 120)
+    sig = rng.uniform(0.08, 0.25, 120)
+    K = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+    R, t, grays = [], [], []
+    v, u = np.mgrid[0:240, 0:320]
+    pix = np.stack([u + 0.5, v + 0.5, np.ones_like(u, float)], -1).reshape(-1, 3)  # COLMAP pixels
+    for k in range(n_frames):
+        a = np.deg2rad(angles_deg[k]) if k < len(angles_deg) else 0.0
+        c = 10.0 * np.array([np.sin(a), 0.0, -np.cos(a)])
+        Rk = look_at_rotation(c, np.zeros(3), np.array([0.0, -1.0, 0.0]))
+        R.append(Rk)
+        t.append(-Rk @ c)
+        if k >= len(angles_deg):
+            grays.append(np.zeros((240, 320), np.uint8))
+            continue
+        d = pix @ np.linalg.inv(K).T @ Rk  # rays in the world (rows: R^T K^-1 x)
+        s = -c[2] / d[:, 2]
+        P = c + s[:, None] * d
+        img = np.zeros(len(P))
+        for x0, y0, a0, s0 in zip(cx, cy, amp, sig):
+            img += a0 * np.exp(-((P[:, 0] - x0) ** 2 + (P[:, 1] - y0) ** 2) / (2 * s0 ** 2))
+        grays.append(np.clip(img, 0, 255).reshape(240, 320).round().astype(np.uint8))
+    return K, np.array(R), np.array(t), grays
+
+
+def test_reference_patches_find_the_true_positions_through_a_perspective_change():
+    from satsplat_addon.poses.sfm_geometry import project
+    from satsplat_addon.poses.sfm_tracks import reference_patch_positions
+
+    angles = [-24.0, -12.0, 0.0, 12.0, 24.0]  # the plane faces the middle camera
+    K, R, t, grays = _plane_views(angles, 12)
+    rng = np.random.default_rng(1)
+    X = np.concatenate([rng.uniform(-2.5, 2.5, (80, 2)), np.zeros((80, 1))], 1)
+    track = np.repeat(np.arange(80), 5)
+    frame = np.tile(np.arange(5), 80)
+    true, _ = project(K, R, t, X[track], frame)
+    moved = frame != 2
+    xy = true.copy()
+    xy[moved] += 0.8 * np.stack([np.cos(a := rng.uniform(0, 2 * np.pi, moved.sum())), np.sin(a)], 1)
+    out, done = reference_patch_positions(grays, K, R, t, X, track, frame, xy, np.ones(len(track), bool))
+    assert done[~moved].all() and np.allclose(out[~moved], xy[~moved])  # the middle views are the references
+    assert np.array_equal(out[~done], xy[~done])  # what did not converge keeps its position
+    got = done & moved
+    assert got.sum() > 0.7 * moved.sum(), got.sum()
+    err = np.linalg.norm(out[got] - true[got], axis=1)
+    assert np.median(err) < 0.07 and np.percentile(err, 90) < 0.25, np.percentile(err, [50, 90])
+    # without the warp (every view taken as the reference's): the 24 deg views are matched worse
+    flat = np.tile(np.eye(3), (12, 1, 1))
+    out2, done2 = reference_patch_positions(grays, K, flat, np.tile([0.0, 0.0, 10.0], (12, 1)), X, track, frame, xy,
+                                            np.ones(len(track), bool))
+    far = got & done2 & (np.abs(frame - 2) == 2)
+    assert np.median(np.linalg.norm(out2[far] - true[far], axis=1)) > 2 * np.median(
+        np.linalg.norm(out[far] - true[far], axis=1))
+    with pytest.raises(SatSplatError, match="patch reference"):
+        reference_patch_positions(grays, K, R, t, X, track, frame, xy, np.ones(len(track), bool), reference="x")
+
+
+def test_patch_rounds_need_the_orbit_mapper():
+    from satsplat_addon.poses.sfm import SfmOptions
+
+    with pytest.raises(SatSplatError, match="orbit mapper"):
+        SfmOptions(patch_rounds=1).check()  # no intrinsics: pycolmap's mapper
+    SfmOptions(patch_rounds=1, intrinsics=Intrinsics(300, 300, 160, 120, 320, 240)).check()

@@ -61,6 +61,13 @@ def register(sub) -> None:
                         "filtering (the orbit mapper: 2 px while growing, 1 px at the end)")
     g.add_argument("--min-inliers", type=integer(3, 100_000, "inliers"), default=d.min_inliers,
                    help="2D-3D inliers to register an image (default: 10 orbit mapper, 15 incremental)")
+    g.add_argument("--patch-rounds", type=integer(0, 10, "rounds"), default=d.patch_rounds,
+                   help="orbit mapper: re-locate every observation against one reference observation of its track "
+                        "(a patch warped by the model's homography) and refine again, this many times (default 0: "
+                        "off; mixed results, see docs/sfm.md)")
+    g.add_argument("--patch-reference", default=d.patch_reference, choices=("central", "contrast"),
+                   help="--patch-rounds: match against the track's middle observation along the orbit (default) "
+                        "or its highest-contrast one")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")
@@ -95,7 +102,7 @@ def options_from_args(args):
                       gamma=args.gamma, background=args.background, max_features=args.max_features,
                       peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
                       mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
-                      seed=args.seed)
+                      seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference)
 
 
 def run(args) -> int:

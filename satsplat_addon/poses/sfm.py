@@ -100,6 +100,8 @@ class SfmOptions:
     priors: str | None = None  # pose-prior file
     threads: int = -1
     seed: int = 0
+    patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
+    patch_reference: str = "central"  # which observation of a track the others are matched against
     extra: dict = field(default_factory=dict)
 
     def check(self) -> None:
@@ -120,6 +122,15 @@ class SfmOptions:
         if self.mapper == "orbit" and self.intrinsics is None:
             raise SatSplatError("--mapper orbit needs the camera's intrinsics (--intrinsics FILE, --camera-params "
                                 "fx,fy,cx,cy or --focal F); without them use --mapper incremental")
+        if self.patch_rounds < 0:
+            raise SatSplatError(f"--patch-rounds must be 0 or more, got {self.patch_rounds}")
+        if self.patch_rounds and self.upscale != 1:
+            raise SatSplatError("--patch-rounds works on the images at their own size: leave --upscale at 1")
+        if self.patch_rounds and self.resolved_mapper() != "orbit":
+            raise SatSplatError("--patch-rounds refines the orbit mapper's model: it needs the intrinsics and "
+                                "--features flow")
+        if self.patch_reference not in ("central", "contrast"):
+            raise SatSplatError(f"unknown --patch-reference {self.patch_reference!r} (central or contrast)")
         if self.mapper == "orbit" and self.refine_intrinsics:
             raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
                                 "incremental or global")
@@ -269,6 +280,8 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
         step(2)
     if mapper == "orbit":
         model = _map_orbit(obs, names, intr, width, height, opts, images, whiten)
+        if opts.patch_rounds:
+            model, obs = _patch_rounds(model, obs, grays, intr, width, height, opts)
         step(3)
         cams, xyz, rgb = _orbit_outputs(model, obs, names, intr, width, height, ims)
         result = _write_outputs(cams, xyz, rgb, images, out, names)
@@ -406,6 +419,27 @@ def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, imag
     return model
 
 
+def _patch_rounds(model, obs, grays, intr, width: int, height: int, opts: SfmOptions):
+    """Observations re-located against one reference per track, then the final schedule again (rounds)."""
+    from .sfm_orbit import refine_orbit
+    from .sfm_tracks import edge_whitening, reference_patch_positions
+
+    track, frame, xy = obs
+    K = np.array(intr.K)
+    moved = 0
+    for _ in range(opts.patch_rounds):
+        use = model.registered[frame] & model.triangulated[track]
+        xy, done = reference_patch_positions(grays, K, model.R, model.t, model.X, track, frame, obs[2], use,
+                                             reference=opts.patch_reference)
+        whiten = edge_whitening(grays, frame, xy - 0.5)
+        model = refine_orbit(model, track, frame, xy, K, len(grays), width, height,
+                             min_inliers=opts.min_inliers or 10, whiten=whiten)
+        moved = int(done.sum())
+    model.log["patch_rounds"] = {"rounds": opts.patch_rounds, "reference": opts.patch_reference,
+                                 "relocated": moved}
+    return model, (track, frame, xy)
+
+
 def _orbit_outputs(model, obs, names, intr, width: int, height: int, ims):
     """Cameras of the registered frames, and the points with the mean colour of their observations."""
     from ..cameras import Camera
@@ -499,7 +533,7 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: s
     d = {k: getattr(opts, k) for k in ("features", "matcher", "window", "track_length", "closed", "camera_model",
                                        "upscale", "gamma",
                                        "background", "max_features", "peak_threshold", "pixel_error", "ransac_px",
-                                       "mapper", "min_inliers", "seed")}
+                                       "mapper", "min_inliers", "seed", "patch_rounds", "patch_reference")}
     d["intrinsics"] = None if intr is None else [intr.fx, intr.fy, intr.cx, intr.cy]
     d["intrinsics_source"] = None if intr is None else intr.source
     d["refine_intrinsics"] = refine

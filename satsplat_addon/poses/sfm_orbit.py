@@ -397,6 +397,16 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
     closure = {"closed": False, "reason": "open orbit" if not closed else "not registered all round"}
     if closed and len(chain) >= 2 * closure_frames and _steps(n, chain[-1], chain[0]) <= window:
         closure = _close_loop(st, chain, closure_frames)
+    dropped = _refine(st, min_inliers)
+    log = {"seed": [a, b], "seed_points": nseed, "order": [int(f) for f in order], "relative_registrations": fallbacks,
+           "dropped": dropped, "loop_closure": closure, "grow_seconds": round(grown_s, 1),
+           "seconds": round(time.time() - t0, 1)}
+    return OrbitModel(st.R, st.t, st.reg.copy(), st.X, st.tri.copy(), st.inl.copy(), log)
+
+
+def _refine(st: _State, min_inliers: int) -> list[int]:
+    """The final schedule: all observations re-admitted, triangulated and bundle-adjusted at each of
+    ``FINAL_PX``; frames left with fewer than ``min_inliers`` inliers are unregistered (returned)."""
     for thr in FINAL_PX:
         st.triangulate(thr)
         st.adjust()
@@ -404,13 +414,22 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
         st.triangulate(thr)
         st.adjust()
     st.filter(FINAL_PX[-1])
-    per_frame = np.bincount(st.frame[st.inl & st.reg[st.frame]], minlength=n)
+    per_frame = np.bincount(st.frame[st.inl & st.reg[st.frame]], minlength=st.n)
     dropped = [int(f) for f in np.nonzero(st.reg & (per_frame < min_inliers))[0]]
     if dropped:
         st.reg[dropped] = False
         st.triangulate(FINAL_PX[-1])
         st.filter(FINAL_PX[-1])
-    log = {"seed": [a, b], "seed_points": nseed, "order": [int(f) for f in order], "relative_registrations": fallbacks,
-           "dropped": dropped, "loop_closure": closure, "grow_seconds": round(grown_s, 1),
-           "seconds": round(time.time() - t0, 1)}
+    return dropped
+
+
+def refine_orbit(model: OrbitModel, track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int,
+                 width: int, height: int, *, min_inliers: int = 10, whiten: np.ndarray | None = None) -> OrbitModel:
+    """The mapper's final schedule again, from ``model``'s poses, on new observations ``xy`` of the same
+    tracks (COLMAP pixels; e.g. re-located by :func:`.sfm_tracks.reference_patch_positions`)."""
+    st = _State(K, n, track, frame, xy, width, height, whiten)
+    st.R, st.t, st.reg = model.R.copy(), model.t.copy(), model.registered.copy()
+    dropped = _refine(st, min_inliers)
+    log = dict(model.log)
+    log["dropped"] = sorted(set(log.get("dropped", [])) | set(dropped))
     return OrbitModel(st.R, st.t, st.reg.copy(), st.X, st.tri.copy(), st.inl.copy(), log)

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SatSplatError
+
 
 def orbit_pairs(n: int, window: int, closed: bool = True) -> list[tuple[int, int]]:
     """Index pairs (i, i+1..i+window), wrapping past the last frame when ``closed``."""
@@ -275,3 +277,130 @@ def edge_whitening(grays: list[np.ndarray], frame: np.ndarray, xy: np.ndarray, w
         W[o, 0] = across
         W[o, 1] = along * np.sqrt(np.clip(ratio, floor, 1.0))[:, None]
     return W
+
+
+def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``img`` (H, W) sampled at OpenCV pixel positions ``x``, ``y`` (any shape), clamped at the border."""
+    h, w = img.shape
+    x = np.clip(x, 0.0, w - 1.001)
+    y = np.clip(y, 0.0, h - 1.001)
+    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    fx, fy = x - x0, y - y0
+    f = img.ravel()
+    i = y0 * w + x0
+    return (f[i] * (1 - fx) * (1 - fy) + f[i + 1] * fx * (1 - fy) + f[i + w] * (1 - fx) * fy
+            + f[i + w + 1] * fx * fy)
+
+
+def reference_patch_positions(grays: list[np.ndarray], K: np.ndarray, R: np.ndarray, t: np.ndarray, X: np.ndarray,
+                              track: np.ndarray, frame: np.ndarray, xy: np.ndarray, use: np.ndarray, *,
+                              reference: str = "central", radius: int = 4, iterations: int = 12,
+                              max_shift: float = 3.0, min_ncc: float = 0.8) -> tuple[np.ndarray, np.ndarray]:
+    """Observations re-located by matching each against ONE reference observation of its track, through
+    the homography the model induces (an opt-in refinement, ``SfmOptions.patch_rounds``).
+
+    ``R``, ``t`` (n, 3, 3), (n, 3) world-to-camera, ``X`` (T, 3) the tracks' points, ``xy`` (N, 2) in
+    COLMAP pixels, ``use`` (N,) the observations to re-locate (registered frames, triangulated tracks).
+    Per track the reference is the observation nearest the middle of the track along the orbit
+    (``reference="central"``: the smallest view change to the others) or the one with the highest
+    minimum eigenvalue of the structure tensor (``"contrast"``). Every other observation is found by
+    Gauss-Newton over its position and a gain and bias: the (2 ``radius`` + 1)^2 reference patch
+    (Gaussian weights) against the target image sampled through the homography of the plane through
+    the point parallel to the reference image (fronto-parallel), starting at the current position. Flow chained or
+    repeated over several frames drifts with the view change; a match against one reference cannot
+    accumulate it. Kept when the step has converged (< 0.01 px), the position moved less than
+    ``max_shift`` px, the normalised cross-correlation exceeds ``min_ncc`` and the gain is within
+    0.5-2; the others keep their positions. Returns the new ``xy`` (COLMAP pixels) and the mask
+    of observations re-located (the references included).
+    """
+    import cv2
+
+    if reference not in ("central", "contrast"):
+        raise SatSplatError(f"unknown patch reference {reference!r} (central or contrast)")
+    xy = np.asarray(xy, np.float64)
+    out = xy.copy()
+    done = np.zeros(len(track), bool)
+    idx = np.nonzero(use)[0]
+    if len(idx) == 0:
+        return out, done
+    n = len(grays)
+    cv = xy - 0.5  # OpenCV pixels for sampling
+    imgs = [g.astype(np.float64) / 255.0 for g in grays]
+    score = np.zeros(len(track))
+    tr = track[idx]
+    T = int(track.max()) + 1
+    if reference == "contrast":
+        for f in np.unique(frame[idx]):
+            o = idx[frame[idx] == f]
+            me = cv2.cornerMinEigenVal(grays[f].astype(np.float32) / 255.0, 5, 3)
+            xi = np.clip(np.round(cv[o, 0]).astype(int), 0, me.shape[1] - 1)
+            yi = np.clip(np.round(cv[o, 1]).astype(int), 0, me.shape[0] - 1)
+            score[o] = me[yi, xi]
+    else:  # frames from the track's mean position on the orbit's circle of frame indices, nearest first
+        ang = 2.0 * np.pi * frame[idx] / n
+        mid = np.arctan2(np.bincount(tr, np.sin(ang), minlength=T), np.bincount(tr, np.cos(ang), minlength=T))[tr]
+        score[idx] = -np.abs(np.angle(np.exp(1j * (ang - mid))))
+    order = np.lexsort((idx, -score[idx], tr))
+    first = np.unique(tr[order], return_index=True)[1]
+    ref_of = np.full(T, -1)
+    ref_of[tr[order][first]] = idx[order][first]
+    ref = ref_of[track]
+    done[idx[ref[idx] == idx]] = True
+    todo = idx[ref[idx] != idx]
+    if len(todo) == 0:
+        return out, done
+    r = np.arange(-radius, radius + 1, dtype=np.float64)
+    uu, vv = (a.ravel() for a in np.meshgrid(r, r))
+    gw = np.exp(-(uu ** 2 + vv ** 2) / (2.0 * (radius / 1.5) ** 2))
+    ro, fr, fj = ref[todo], frame[ref[todo]], frame[todo]
+    Rrel = np.einsum("nij,nkj->nik", R[fj], R[fr])
+    trel = t[fj] - np.einsum("nij,nj->ni", Rrel, t[fr])
+    Xr = np.einsum("nij,nj->ni", R[fr], X[track[todo]]) + t[fr]
+    nr = np.tile([0.0, 0.0, -1.0], (len(todo), 1))  # the plane faces the reference camera (fronto-parallel)
+    H = K @ (Rrel + trel[:, :, None] * nr[:, None, :] / (nr * Xr).sum(1)[:, None, None]) @ np.linalg.inv(K)
+    xr = xy[ro]
+    grid = np.stack([xr[:, :1] + uu, xr[:, 1:] + vv, np.ones((len(ro), len(uu)))], 2)
+    q = np.einsum("nij,npj->npi", H, grid)
+    c = np.einsum("nij,nj->ni", H, np.concatenate([xr, np.ones((len(ro), 1))], 1))
+    offs = q[:, :, :2] / q[:, :, 2:] - (c[:, :2] / c[:, 2:])[:, None, :]  # patch samples around the centre
+    refp = np.zeros((len(ro), len(uu)))
+    for f in np.unique(fr):
+        m = fr == f
+        refp[m] = _bilinear(imgs[f], cv[ro[m], :1] + uu, cv[ro[m], 1:] + vv)
+    gx = [cv2.Scharr(g, cv2.CV_64F, 1, 0) / 32.0 for g in imgs]
+    gy = [cv2.Scharr(g, cv2.CV_64F, 0, 1) / 32.0 for g in imgs]
+    p = cv[todo].copy()
+    gain, bias = np.ones(len(todo)), np.zeros(len(todo))
+    step_px = np.full(len(todo), np.inf)
+    frames_j = [(f, np.nonzero(fj == f)[0]) for f in np.unique(fj)]
+    for _ in range(int(iterations)):
+        S, Gx, Gy = (np.zeros_like(refp) for _ in range(3))
+        for f, m in frames_j:
+            sx, sy = p[m, :1] + offs[m, :, 0], p[m, 1:] + offs[m, :, 1]
+            S[m], Gx[m], Gy[m] = _bilinear(imgs[f], sx, sy), _bilinear(gx[f], sx, sy), _bilinear(gy[f], sx, sy)
+        res = gain[:, None] * S + bias[:, None] - refp
+        J = np.stack([gain[:, None] * Gx, gain[:, None] * Gy, S, np.ones_like(S)], 2)
+        A = np.einsum("p,npi,npj->nij", gw, J, J)
+        b = np.einsum("p,npi,np->ni", gw, J, res)
+        damp = 1e-3 * (A[:, 0, 0] + A[:, 1, 1]) + 1e-12
+        A[:, 0, 0] += damp
+        A[:, 1, 1] += damp
+        A[:, 2, 2] += 1e-9
+        A[:, 3, 3] += 1e-9
+        step = -np.linalg.solve(A, b[:, :, None])[:, :, 0]
+        step_px = np.linalg.norm(step[:, :2], axis=1)
+        step[:, :2] *= np.minimum(1.0, 0.5 / np.maximum(step_px, 1e-12))[:, None]
+        p += step[:, :2]
+        gain += step[:, 2]
+        bias += step[:, 3]
+
+    def centred(a):
+        return (a - (a * gw).sum(1, keepdims=True) / gw.sum()) * np.sqrt(gw)
+
+    a, bb = centred(S), centred(refp)
+    ncc = (a * bb).sum(1) / np.sqrt((a * a).sum(1) * (bb * bb).sum(1) + 1e-12)
+    good = (step_px < 0.01) & (np.linalg.norm(p - cv[todo], axis=1) < max_shift) & (ncc > min_ncc) \
+        & (gain > 0.5) & (gain < 2.0)
+    out[todo[good]] = p[good] + 0.5
+    done[todo[good]] = True
+    return out, done
