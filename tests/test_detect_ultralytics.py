@@ -32,7 +32,9 @@ def _assert_same(ours, theirs, where):
     boxes = np.asarray(theirs["boxes"], dtype=np.float64).reshape(-1, 4)
     assert len(ours) == len(boxes), f"{where}: {len(ours)} boxes vs ultralytics {len(boxes)}"
     np.testing.assert_allclose(ours.boxes, boxes, atol=1e-3, rtol=0, err_msg=where)
-    np.testing.assert_allclose(ours.scores, theirs["scores"], atol=1e-6, rtol=0, err_msg=where)
+    # float32 scores: ONNX Runtime picks its kernels by the CPU's instruction set, and the stored
+    # predictions were made on another CPU (1.0e-6 apart on an AMD EPYC): 1e-5, about 100 float32 ulps
+    np.testing.assert_allclose(ours.scores, theirs["scores"], atol=1e-5, rtol=0, err_msg=where)
     assert ours.classes.tolist() == theirs["classes"], where
 
 
