@@ -162,4 +162,5 @@ def test_the_table_adds_the_part_map_to_the_tuned_ensemble(tiny_scene, tmp_path)
     assert moved.row(rig.key, WITH_PARTMAP).params["from"] == "tiny"
     assert all(r.method != WITH_PARTMAP for r in score_transferred(run, "cad", table, block=4).rows)
     skipped = replace(run, partmap_skipped="no frame has a detection")
-    assert tune_and_score(skipped, "tiny", grid=grid, block=4).to_json()["partmap_skipped"] == "no frame has a detection"
+    stated = tune_and_score(skipped, "tiny", grid=grid, block=4).to_json()
+    assert stated["partmap_skipped"] == "no frame has a detection"

@@ -257,9 +257,10 @@ def run_experiment(setting: Setting, out: str | Path, detector_path: str | Path,
         folder = ensure_scene(sat, scenes_dir, log)
         ensure_model(folder, log)
         scene = load_scene(folder)
-        run = run_scene(scene, detector, RunSettings(rigs=setting.rigs_for(sat, seed), methods=EXPERIMENT_METHODS,
-                                                     partmap_optional=True, frames=setting.frames, device=device, depth=setting.depth),
-                        out / sat.name, log=log, render_detector=render_detector, executor=executor)
+        settings = RunSettings(rigs=setting.rigs_for(sat, seed), methods=EXPERIMENT_METHODS, partmap_optional=True,
+                               frames=setting.frames, device=device, depth=setting.depth)
+        run = run_scene(scene, detector, settings, out / sat.name, log=log, render_detector=render_detector,
+                        executor=executor)
         if sat.tune_on is None:
             result.tables[sat.name] = tune_and_score(run, sat.name, grid=setting.grid, seed=seed,
                                                      search=setting.search, log=log)

@@ -36,8 +36,6 @@ from ..io.progress import ProgressCallback
 
 PARTMAP = "partmap"
 PARTMAP_FUSED = "partmap-fused"
-#: The results one ``partmap`` method gives a run (both without a rig).
-RESULT_METHODS = (PARTMAP, PARTMAP_FUSED)
 PARTMAP_DIR = "partmap"
 
 
