@@ -232,6 +232,8 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, blo
                                  *_uncertainty(preds, real, gts, block)))
     for rig in run.rigs:
         geometry = None
+        # (method, its parameters) -> predictions: the guarded and part-map rows reuse SatSplatYOLO's
+        predicted: dict[tuple[str, str], list] = {}
         for label in ("satsplat", GUARDED, WITH_PARTMAP, PAPER, "wbf"):
             try:
                 chosen = source.row(rig, label).params
@@ -247,8 +249,11 @@ def score_transferred(run: SceneRun, satellite: str, source: SatelliteTable, blo
                     raise SatSplatError(f"{satellite}: {source.satellite}'s parameters for {rig} register through "
                                         f"depth, but this satellite's rig was rendered without it (--depth)")
             if chosen.get("applied", True):
-                preds = _predict(ens, run, run.renders[rig], geometry if _method(label) == "satsplat" else None,
-                                 frames)
+                key = (_method(label), repr(params))
+                if key not in predicted:
+                    predicted[key] = _predict(ens, run, run.renders[rig],
+                                              geometry if _method(label) == "satsplat" else None, frames)
+                preds = predicted[key]
             else:
                 preds = real
             if label == WITH_PARTMAP:
