@@ -62,7 +62,7 @@ SCENES = {
     "sentinel6": "cad",
 }
 CONFIGS = ("flow+K", "flow+K+patch", "flow+K+priors", "flow", "corners+K", "tracks+K", "sift-seq")
-DEFAULT_CONFIGS = ("flow+K", "flow+K+patch", "flow+K+priors", "flow", "corners+K", "tracks+K")
+DEFAULT_CONFIGS = ("flow+K", "flow+K+priors", "flow", "corners+K", "tracks+K")
 
 
 def scene_path(name: str, a) -> Path | None:
