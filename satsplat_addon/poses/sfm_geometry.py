@@ -121,6 +121,14 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(th) * Kx + (1.0 - np.cos(th)) * Kx @ Kx
 
 
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of rotation matrices (..., 3, 3) (angles below pi)."""
+    from scipy.spatial.transform import Rotation
+
+    shape = R.shape[:-2]
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(*shape, 3)
+
+
 def _pairs_within_points(pt: np.ndarray, n_pts: int) -> tuple[np.ndarray, np.ndarray]:
     """All ordered pairs (o1, o2) of observations of the same point (o1 == o2 included)."""
     order = np.argsort(pt, kind="stable")
@@ -152,13 +160,17 @@ def _summer(index: np.ndarray, size: int):
 
 def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, cam: np.ndarray, pt: np.ndarray,
                   xy: np.ndarray, *, loss_scale: float = 1.0, iterations: int = 20, fixed=(),
-                  tolerance: float = 1e-6, whiten: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+                  tolerance: float = 1e-6, whiten: np.ndarray | None = None,
+                  prior: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Refine rotations ``R`` (n, 3, 3), centres ``C`` (n, 3) and points ``X`` (p, 3) from observations
     ``xy`` of point ``pt`` in camera ``cam``; returns new arrays and a summary (cost before / after,
     iterations). Cameras without observations, and those in ``fixed``, stay where they are.
     ``whiten`` (N, 2, 2), per observation: the pixel residual is multiplied by it before the loss (the
     square root of the observation's information matrix, in units of 1/px: the identity for an
-    isotropic 1 px error; see :func:`edge_whitening`); None: the identity for all."""
+    isotropic 1 px error; see :func:`edge_whitening`); None: the identity for all.
+    ``prior`` ``(cameras, R0, C0, sigma_rad, sigma_centre)``: a Gaussian prior on those (free) cameras'
+    poses, ``0.5 |log(R R0^T)|^2 / sigma_rad^2 + 0.5 |C - C0|^2 / sigma_centre^2`` added to the cost
+    (in the pixel cost's units: a prior of sigma_rad counts like a 1 px residual)."""
     R, C, X = R.copy(), C.copy(), X.copy()
     Wr = None if whiten is None else np.asarray(whiten, np.float64)
     nc, npt, no = len(R), len(X), len(cam)
@@ -191,9 +203,22 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
             r = np.einsum("nij,nj->ni", Wr, r)
         return r, xc
 
+    if prior is not None:
+        pc, R0, C0, sig_r, sig_c = prior
+        pc = np.asarray(pc, np.int64)
+        keep = free[pc]
+        pc, R0, C0 = pc[keep], np.asarray(R0)[keep], np.asarray(C0)[keep]
+        prior_w = np.r_[np.full(3, 1.0 / sig_r ** 2), np.full(3, 1.0 / sig_c ** 2)]
+
+    def prior_residual(R, C):
+        return np.concatenate([so3_log(R[pc] @ np.swapaxes(R0, 1, 2)), C[pc] - C0], 1)
+
     def cost(R, C, X):
         r, xc = residual(R, C, X)
-        return 0.5 * s2 * np.log1p((r ** 2).sum(1) / s2).sum() + 1e6 * (xc[:, 2] <= 1e-12).sum()
+        c = 0.5 * s2 * np.log1p((r ** 2).sum(1) / s2).sum() + 1e6 * (xc[:, 2] <= 1e-12).sum()
+        if prior is not None and len(pc):
+            c += 0.5 * (prior_residual(R, C) ** 2 * prior_w).sum()
+        return c
 
     cur = cost(R, C, X)
     summary["initial_cost"] = float(cur)
@@ -221,6 +246,9 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
         U = cam_sum(JcT @ (w[fo, None, None] * Jc))
         Wb = JcT @ wJpt[fo]  # (nfo, 6, 3)
         gc = cam_sum((JcT @ (w[fo, None] * r[fo])[:, :, None])[:, :, 0])
+        if prior is not None and len(pc):
+            U[fid[pc]] += np.diag(prior_w)
+            gc[fid[pc]] += prior_residual(R, C) * prior_w
         improved = False
         for _ in range(10):
             Vi = np.linalg.inv(V + lam * np.einsum("nii->ni", V)[:, :, None] * I3 + 1e-12 * I3)

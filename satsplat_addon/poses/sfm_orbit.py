@@ -26,6 +26,11 @@ mapper uses the order of the frames:
    registered frames (then inlier observations) kept. Growth across weak frames is sensitive to
    where it starts (and to rounding: measured on the known-family orbit, the same 59 frames came
    out at 3 % or at 17 % centre error); a model whose loop stayed open is said so in the report.
+6. **Forward mode** (closed orbits whose loop no seed closed): the best seed grows once more,
+   forward only, all round: tracks cut before the seed (:func:`cut_tracks`) so that the chain's
+   last frames are placed by the chain itself, frames PnP cannot place predicted by constant
+   motion (:meth:`_State.predicted`), the loop closed in the seed's stretch with the drift spread
+   by the weakness of the links; kept when it registers more frames.
 
 The bundle adjustment and triangulation are :mod:`.sfm_geometry`'s. Pixels in the COLMAP convention.
 """
@@ -42,6 +47,8 @@ from .sfm_geometry import bundle_adjust, centres, reprojection_errors, triangula
 GROW_PX = 2.0  # inlier threshold while the model grows (px at the input size)
 FINAL_PX = (2.0, 1.0)  # refinement schedule
 GLOBAL_EVERY = 5  # bundle-adjust the whole model after this many new frames (or a fifth of the model)
+PRIOR_DEG, PRIOR_STEP = 1.5, 0.4  # a predicted frame's prior while it is refined alone (rotation; centre in steps)
+WEIGHT_FLOOR = 10.0  # forward mode: the loop's drift spread by 1 / (shared tracks + this) per step
 
 
 @dataclass
@@ -101,7 +108,7 @@ class _State:
         return c
 
     # -- bundle adjustment
-    def adjust(self, frames=None, iterations: int = 20) -> None:
+    def adjust(self, frames=None, iterations: int = 20, prior=None) -> None:
         use = self.reg[self.frame] & self.tri[self.track] & self.inl
         fixed: list[int]
         if frames is not None:
@@ -121,7 +128,7 @@ class _State:
         ut, pt = np.unique(self.track[idx], return_inverse=True)
         R, C, X, _ = bundle_adjust(self.K, self.R, centres(self.R, self.t), self.X[ut], self.frame[idx], pt,
                                    self.xy[idx], iterations=iterations, fixed=fixed,
-                                   whiten=None if self.W is None else self.W[idx])
+                                   whiten=None if self.W is None else self.W[idx], prior=prior)
         self.R, self.t = R, -np.einsum("nij,nj->ni", R, C)
         self.X[ut] = X
 
@@ -189,9 +196,79 @@ class _State:
         self.R[f], self.t[f], self.reg[f] = Rf, -Rf @ (cg + best[1] * d), True
         return best[2]
 
+    def set_tracks(self, track: np.ndarray) -> None:
+        """Use other track ids for the same observations (points triangulated again)."""
+        self.track = track
+        self.T = int(track.max()) + 1 if len(track) else 0
+        self.X, self.tri = np.zeros((self.T, 3)), np.zeros(self.T, bool)
+        self.triangulate(GROW_PX)
+
+    def restore(self, other: "_State") -> None:
+        for k in ("R", "t", "reg", "X", "tri", "inl"):
+            setattr(self, k, getattr(other, k))
+
+    def predicted(self, f: int, back: bool, closed: bool, step: float, min_inliers: int,
+                  max_turn_deg: float = 6.0, max_shift: float = 1.0):
+        """Place f by constant motion from its two registered neighbours on the side the growth comes from
+        (``back``: f+1, f+2; else f-1, f-2), then refine f alone against the tracks it shares with the
+        model at 8, 4 and ``GROW_PX`` px. For frames with too few 2D-3D matches for PnP (too few
+        three-view tracks) and a noisy essential matrix (a small target: rotation and translation
+        mix). Kept with ``min_inliers`` inliers and within ``max_turn_deg`` and ``max_shift`` steps of
+        the prediction; otherwise the state is left as it was."""
+        from scipy.spatial.transform import Rotation
+
+        d = 1 if back else -1
+        p1, p2 = f + d, f + 2 * d
+        if not closed and not (0 <= p1 < self.n and 0 <= p2 < self.n):
+            return None
+        p1, p2 = p1 % self.n, p2 % self.n
+        if not (self.reg[p1] and self.reg[p2]):
+            return None
+        Rm = self.R[p1] @ self.R[p2].T  # the motion from p2 to p1, applied once more
+        Rf = Rm @ self.R[p1]
+        tf = Rm @ self.t[p1] + self.t[p1] - Rm @ self.t[p2]
+        save = self.copy()
+        self.R[f], self.t[f], self.reg[f] = Rf, tf, True
+        prior = ([f], Rf[None], (-Rf.T @ tf)[None], np.radians(PRIOR_DEG), PRIOR_STEP * step)
+        for thr in (8.0, 4.0, GROW_PX):
+            self.triangulate(thr)
+            self.adjust(frames=[f], iterations=10, prior=prior)
+        self.triangulate(GROW_PX)
+        self.filter(GROW_PX)
+        inliers = int((self.inl & (self.frame == f)).sum())
+        turn = np.degrees(np.linalg.norm(Rotation.from_matrix(self.R[f] @ Rf.T).as_rotvec()))
+        shift = np.linalg.norm(-self.R[f].T @ self.t[f] + Rf.T @ tf)
+        if inliers < min_inliers or turn > max_turn_deg or shift > max_shift * step:
+            self.restore(save)
+            return None
+        return inliers
+
 
 def _steps(n: int, a: int, b: int) -> int:
     return (b - a) % n
+
+
+def cut_tracks(track: np.ndarray, frame: np.ndarray, a: int, n: int) -> np.ndarray:
+    """Track ids with the closed orbit cut before frame ``a``: a track seen both in the quarter of the orbit
+    from ``a`` on and in the quarter before it continues under a new id in the half before ``a``.
+
+    While the chain grows forward from ``a`` all round, its last frames must be placed by the chain
+    itself, not by PnP on the points the first frames triangulated: otherwise the drift around the
+    loop ends up in one step where the two ends meet, and the two ends agree, so the loop closure
+    measures no drift."""
+    q = (frame - a) % n
+    T = int(track.max()) + 1 if len(track) else 0
+    lo = np.zeros(T, bool)
+    hi = np.zeros(T, bool)
+    lo[track[q < n / 4]] = True
+    hi[track[q >= n - n / 4]] = True
+    crossing = lo & hi
+    new_id = np.full(T, -1)
+    new_id[crossing] = T + np.arange(int(crossing.sum()))
+    out = track.copy()
+    move = crossing[track] & (q >= n / 2)
+    out[move] = new_id[track[move]]
+    return out
 
 
 def _seeds(st: _State, closed: bool, gaps=(3, 4, 2), candidates: int = 5) -> list[tuple[int, int, int, _State]]:
@@ -259,11 +336,26 @@ def _measure_drift(st: _State, chain: list[int], k: int):
         int(r["num_inliers"])
 
 
-def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4) -> dict:
+def _chain_positions(st: _State, chain: list[int], weighted: bool) -> dict:
+    """Each frame's position along the chain, 0 to 1: uniform steps, or (``weighted``) steps of
+    1 / (shared inlier tracks + ``WEIGHT_FLOOR``), so that the weak links take most of the drift."""
+    if not weighted:
+        return {f: i / max(1, len(chain) - 1) for i, f in enumerate(chain)}
+    w = [0.0]
+    for f, g in zip(chain[:-1], chain[1:]):
+        a = st.track[st.by_frame[f][st.inl[st.by_frame[f]]]]
+        b = st.track[st.by_frame[g][st.inl[st.by_frame[g]]]]
+        w.append(1.0 / (len(np.intersect1d(a, b)) + WEIGHT_FLOOR))
+    c = np.cumsum(w)
+    c /= max(c[-1], 1e-12)
+    return {f: float(p) for f, p in zip(chain, c)}
+
+
+def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4, weighted: bool = False) -> dict:
     """Spread the drift between the chain's two ends (a similarity) along the chain, until it is gone."""
     from scipy.spatial.transform import Rotation
 
-    pos = {f: i / max(1, len(chain) - 1) for i, f in enumerate(chain)}
+    pos = _chain_positions(st, chain, weighted)
     # the two point sets sit near their windows' mean chain positions: the drift over the whole chain is
     # about T^(1 / gap); what that misses (the points are not exactly there) the next pass measures
     gap = float(np.mean([pos[f] for f in chain[-k:]]) - np.mean([pos[f] for f in chain[:k]]))
@@ -294,13 +386,16 @@ def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4) -> dict:
 
 def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int, width: int, height: int,
               *, closed: bool = True, min_inliers: int = 10, skip: int = 3, local: int = 6, closure_frames: int = 10,
-              window: int = 8, attempts: int = 3, whiten: np.ndarray | None = None) -> OrbitModel:
+              window: int = 8, attempts: int = 3, whiten: np.ndarray | None = None,
+              forward: bool = True) -> OrbitModel:
     """Register the ``n`` frames of an ordered orbit from track observations (module docstring).
 
     When the first seed leaves frames unregistered or a closed orbit unclosed, up to ``attempts``
     seeds in other stretches of the orbit are tried and the model with the most registered frames
     (then the most inlier observations) is kept: where the growth has to cross weak frames, where
-    it starts decides how far it bends."""
+    it starts decides how far it bends. When none closed the loop of a closed orbit (``forward``),
+    the best seed grows once more forward only (:func:`_grow`'s ``forward_only``), and that model is
+    kept when it has more registered frames (or as many and more inlier observations)."""
     import time
 
     t0 = time.time()
@@ -312,7 +407,7 @@ def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarra
         if any(min(_steps(n, a, x), _steps(n, x, a)) <= window for x in tried):
             continue  # another stretch of the orbit, not the same one again
         tried.append(a)
-        model = _grow(st, a, b, nseed, n, closed=closed, min_inliers=min_inliers, skip=skip, local=local,
+        model = _grow(st.copy(), a, b, nseed, n, closed=closed, min_inliers=min_inliers, skip=skip, local=local,
                       closure_frames=closure_frames, window=window)
         key = (int(model.registered.sum()), int((model.inlier & model.registered[frame]).sum()))
         model.log["attempt"] = len(tried)
@@ -320,22 +415,39 @@ def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarra
             best = (key, model)
         if model.registered.all() and (model.log["loop_closure"].get("closed") or not closed):
             break
+    if closed and forward and not best[1].log["loop_closure"].get("closed"):
+        # the fronts met where the images are weak (or never met): once more from the best seed, forward only
+        nseed, a, b, st = seeds[0]
+        model = _grow(st.copy(), a, b, nseed, n, closed=closed, min_inliers=min_inliers, skip=skip, local=local,
+                      closure_frames=closure_frames, window=window, forward_only=True)
+        key = (int(model.registered.sum()), int((model.inlier & model.registered[frame]).sum()))
+        model.log["attempt"] = len(tried) + 1
+        if key > best[0]:
+            best = (key, model)
     model = best[1]
     model.log.update(seeds_tried=tried, seconds=round(time.time() - t0, 1))
     return model
 
 
 def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_inliers: int, skip: int, local: int,
-          closure_frames: int, window: int) -> OrbitModel:
+          closure_frames: int, window: int, forward_only: bool = False) -> OrbitModel:
+    """Grow a chain from the seed pair (module docstring). ``forward_only`` (closed orbits): the tracks cut
+    before the seed (:func:`cut_tracks`) while the chain grows forward, frames PnP cannot place
+    predicted (:meth:`_State.predicted`), so that the chain comes back to the seed's stretch all
+    round and the loop closes there; the drift spread by the links' weakness (:func:`_chain_positions`)."""
     import time
 
     t0 = time.time()
+    tracks = st.track
+    cut = closed and forward_only
+    if cut:
+        st.set_tracks(cut_tracks(tracks, st.frame, a, n))
     st.adjust()
     st.triangulate(GROW_PX)
     order = [a, b]
     lo, hi = a, b
     forward, last_global = True, 2
-    fallbacks = []
+    fallbacks, predictions = [], []
     while st.reg.sum() < n:
         c = st.counts_2d3d()
         span = _steps(n, lo, hi)
@@ -349,32 +461,17 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
         ahead = [f for f in ahead if not st.reg[f] and _steps(n, lo, f) > span]
         behind = [f for f in behind if not st.reg[f] and _steps(n, f, hi) > span]
         groups = ([inside] if inside else []) + ([ahead, behind] if forward else [behind, ahead])
-        got = None
-        for g in groups:
-            for f in sorted(g, key=lambda f: -c[f]):
-                if c[f] >= min_inliers and st.pnp(f, GROW_PX, min_inliers) is not None:
-                    got = f
-                    break
-            if got is not None:
-                break
-        if got is None:  # too few 2D-3D matches: the relative pose to a neighbour, the step from what there is
-            C = centres(st.R, st.t)
-            steps = [np.linalg.norm(C[(k + 1) % n] - C[k]) for k in np.nonzero(st.reg)[0] if st.reg[(k + 1) % n]]
-            step = float(np.median(steps)) if steps else 1.0
-            for g in groups:
-                for f in sorted(g, key=lambda f: -c[f]):
-                    for nb in (f - 1, f + 1, f - 2, f + 2, f - 3, f + 3):
-                        if (closed or 0 <= nb < n) and st.reg[nb % n] and st.relative(f, nb % n, step) is not None:
-                            got = f
-                            fallbacks.append(int(f))
-                            break
-                    if got is not None:
-                        break
-                if got is not None:
-                    break
+        C = centres(st.R, st.t)
+        steps = [np.linalg.norm(C[(k + 1) % n] - C[k]) for k in np.nonzero(st.reg)[0] if st.reg[(k + 1) % n]]
+        step = float(np.median(steps)) if steps else 1.0
+        got = _register_next(st, groups, c, forward, inside, ahead, behind, closed, step, min_inliers, fallbacks,
+                             predictions, predict=forward_only)
         if got is None:
             if forward and behind:
                 forward = False
+                if cut:  # growing backwards from the seed: the tracks across the cut are needed
+                    st.set_tracks(tracks)
+                    cut = False
                 continue
             break
         f = got
@@ -393,15 +490,59 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
             st.triangulate(GROW_PX)
             last_global = st.reg.sum()
     grown_s = time.time() - t0
+    if cut:
+        st.set_tracks(tracks)
     chain = [f for f in ((lo + i) % n for i in range(_steps(n, lo, hi) + 1)) if st.reg[f]]
     closure = {"closed": False, "reason": "open orbit" if not closed else "not registered all round"}
     if closed and len(chain) >= 2 * closure_frames and _steps(n, chain[-1], chain[0]) <= window:
-        closure = _close_loop(st, chain, closure_frames)
+        closure = _close_loop(st, chain, closure_frames, weighted=forward_only)
     dropped = _refine(st, min_inliers)
-    log = {"seed": [a, b], "seed_points": nseed, "order": [int(f) for f in order], "relative_registrations": fallbacks,
+    log = {"seed": [a, b], "seed_points": nseed, "mode": "forward" if forward_only else "both ways",
+           "order": [int(f) for f in order], "relative_registrations": fallbacks,
+           "predicted_registrations": predictions,
            "dropped": dropped, "loop_closure": closure, "grow_seconds": round(grown_s, 1),
            "seconds": round(time.time() - t0, 1)}
     return OrbitModel(st.R, st.t, st.reg.copy(), st.X, st.tri.copy(), st.inl.copy(), log)
+
+
+def _register_next(st: _State, groups, c, forward: bool, inside, ahead, behind, closed: bool, step: float,
+                   min_inliers: int, fallbacks: list, predictions: list, predict: bool = False):
+    """The next frame to register, registered: PnP on the frames inside the chain and on the front it
+    grows at, then (``predict``) constant motion from the front's last two frames, then PnP on the
+    other front, then an essential matrix with a registered neighbour, then (``predict``) constant
+    motion on the other front; None when nothing works."""
+    n = st.n
+
+    def by_pnp(g):
+        for f in sorted(g, key=lambda f: -c[f]):
+            if c[f] >= min_inliers and st.pnp(f, GROW_PX, min_inliers) is not None:
+                return f
+        return None
+
+    front, other = (ahead, behind) if forward else (behind, ahead)
+    for g in ([inside] if inside else []) + [front]:
+        f = by_pnp(g)
+        if f is not None:
+            return f
+    if predict and front:
+        f = front[0]
+        if st.predicted(f, back=not forward, closed=closed, step=step, min_inliers=min_inliers) is not None:
+            predictions.append(int(f))
+            return f
+    f = by_pnp(other)
+    if f is not None:
+        return f
+    for g in groups:
+        for f in sorted(g, key=lambda f: -c[f]):
+            for nb in (f - 1, f + 1, f - 2, f + 2, f - 3, f + 3):
+                if (closed or 0 <= nb < n) and st.reg[nb % n] and st.relative(f, nb % n, step) is not None:
+                    fallbacks.append(int(f))
+                    return f
+    if predict and other:
+        if st.predicted(other[0], back=forward, closed=closed, step=step, min_inliers=min_inliers) is not None:
+            predictions.append(int(other[0]))
+            return other[0]
+    return None
 
 
 def _refine(st: _State, min_inliers: int) -> list[int]:

@@ -124,6 +124,10 @@ class SfmReport:
         elif closure and closure.get("reason") != "open orbit":
             lines[0] += ("; the loop was NOT closed (drift along the orbit is uncorrected: the poses may bend; "
                          f"{closure.get('reason', 'too few tracks seen at both ends')})")
+        predicted = (self.mapping or {}).get("predicted_registrations")
+        if predicted:
+            lines[0] += (f"; {len(predicted)} frames placed by constant motion where PnP failed "
+                         f"({', '.join(map(str, predicted))}: the least certain poses)")
         if self.errors is not None:
             e = self.errors
             lines.append(f"against the true poses ({e.compared} images, similarity-aligned): centre error median "
