@@ -519,3 +519,15 @@ def test_patch_rounds_need_the_orbit_mapper():
     with pytest.raises(SatSplatError, match="orbit mapper"):
         SfmOptions(patch_rounds=1).check()  # no intrinsics: pycolmap's mapper
     SfmOptions(patch_rounds=1, intrinsics=Intrinsics(300, 300, 160, 120, 320, 240)).check()
+
+
+@pytest.mark.parametrize("missing", ["pycolmap", "scipy"])
+def test_sfm_without_its_dependencies_names_the_one_to_install(tmp_path, monkeypatch, missing):
+    import sys
+
+    from satsplat_addon.poses.sfm import run_sfm
+
+    monkeypatch.setitem(sys.modules, missing, None)  # `import missing` raises ImportError
+    with pytest.raises(SatSplatError, match=f"{missing} is not installed \\(pip install {missing}\\)"):
+        run_sfm(tmp_path / "images", tmp_path / "out")
+    assert not (tmp_path / "out").exists()

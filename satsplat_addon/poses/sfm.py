@@ -148,6 +148,11 @@ def _pycolmap():
     except ImportError:
         raise SatSplatError("pycolmap is not installed (pip install pycolmap); it is needed for `satsplat sfm`") \
             from None
+    try:
+        import scipy  # noqa: F401  (the bundle adjustment's sparse algebra, the tracks' components)
+    except ImportError:
+        raise SatSplatError("scipy is not installed (pip install scipy); it is needed for `satsplat sfm`") \
+            from None
     return pycolmap
 
 
