@@ -38,3 +38,13 @@ def test_poses_from_images_reports_bad_input(addon, tmp_path):
     (tmp_path / "imgs").mkdir()
     with pytest.raises(RuntimeError, match="needs at least 3 images"):
         bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
+
+
+@pytest.mark.parametrize("missing", [("scipy",), ("pycolmap", "scipy")])
+def test_poses_from_images_without_pycolmap_or_scipy_says_where_to_get_them(addon, tmp_path, monkeypatch, missing):
+    for name in missing:
+        monkeypatch.setitem(sys.modules, name, None)  # `import name` raises ImportError
+    with pytest.raises(RuntimeError, match=f"needs {' and '.join(missing)}, which Blender's Python does not have: "
+                                           "in the add-on preferences set Torch site-packages"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
+    assert not (tmp_path / "o").exists()

@@ -528,6 +528,6 @@ def test_sfm_without_its_dependencies_names_the_one_to_install(tmp_path, monkeyp
     from satsplat_addon.poses.sfm import run_sfm
 
     monkeypatch.setitem(sys.modules, missing, None)  # `import missing` raises ImportError
-    with pytest.raises(SatSplatError, match=f"{missing} is not installed \\(pip install {missing}\\)"):
+    with pytest.raises(SatSplatError, match=f"{missing} is not installed \\(pip install {missing}\\); needed for"):
         run_sfm(tmp_path / "images", tmp_path / "out")
     assert not (tmp_path / "out").exists()

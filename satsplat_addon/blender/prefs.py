@@ -102,7 +102,8 @@ class SatSplatPreferences(bpy.types.AddonPreferences):
     device: EnumProperty(name="Device", items=DEVICE_ITEMS, default="auto", description="Where the 3DGS renderer runs")
     torch_site_packages: StringProperty(
         name="Torch site-packages", subtype="DIR_PATH", update=_site_packages_changed,
-        description="site-packages folder of a Python 3.11 environment that has torch (added to Blender's sys.path)")
+        description="site-packages folder of a Python 3.11 environment that has torch (added to Blender's sys.path; "
+                    "Poses from Images takes pycolmap and scipy from there too)")
     torch_cpu_only: BoolProperty(name="CPU build", default=True,
                                  description="Install the CPU build of torch (about 200 MB instead of several GB)")
 

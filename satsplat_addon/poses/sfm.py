@@ -142,17 +142,29 @@ class SfmOptions:
             else "incremental"
 
 
+SFM_MODULES = ("pycolmap", "scipy")  # COLMAP's features and mapper; the bundle adjustment's sparse algebra
+
+
+def missing_modules() -> list[str]:
+    """The modules structure from motion needs that this Python cannot import."""
+    import importlib
+
+    missing = []
+    for name in SFM_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
+
+
 def _pycolmap():
-    try:
-        import pycolmap
-    except ImportError:
-        raise SatSplatError("pycolmap is not installed (pip install pycolmap); it is needed for `satsplat sfm`") \
-            from None
-    try:
-        import scipy  # noqa: F401  (the bundle adjustment's sparse algebra, the tracks' components)
-    except ImportError:
-        raise SatSplatError("scipy is not installed (pip install scipy); it is needed for `satsplat sfm`") \
-            from None
+    missing = missing_modules()
+    if missing:
+        raise SatSplatError(f"{' and '.join(missing)} {'is' if len(missing) == 1 else 'are'} not installed "
+                            f"(pip install {' '.join(missing)}); needed for `satsplat sfm`")
+    import pycolmap
+
     return pycolmap
 
 
