@@ -90,7 +90,7 @@ def run_sfm_poses(images: str, out: str, opts, focal: float = 0.0, allow_partial
     from ..poses.sfm import missing_modules, run_sfm
 
     missing = missing_modules()
-    if missing:  # Blender's Python has neither, and the extension does not ship them
+    if missing:  # Blender ships neither and the extension does not bundle them
         raise SatSplatError(f"Poses from Images needs {' and '.join(missing)}, which Blender's Python does not "
                             "have: in the add-on preferences set Torch site-packages to the site-packages of a "
                             f"Python 3.11 environment that has them (pip install {' '.join(missing)}), then try again")
