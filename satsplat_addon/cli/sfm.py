@@ -68,6 +68,11 @@ def register(sub) -> None:
     g.add_argument("--patch-reference", default=d.patch_reference, choices=("central", "contrast"),
                    help="--patch-rounds: match against the track's middle observation along the orbit (default) "
                         "or its highest-contrast one")
+    g.add_argument("--refine-photometric", type=integer(0, 1_000_000, "steps"), default=d.refine_photometric,
+                   metavar="STEPS",
+                   help="then refine the poses through a 3DGS model of the images: STEPS training steps (the first "
+                        "third Gaussian-only) with one rigid correction per camera (0: off, the default; minutes "
+                        "on a CPU, see docs/sfm.md)")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")
@@ -102,7 +107,8 @@ def options_from_args(args):
                       gamma=args.gamma, background=args.background, max_features=args.max_features,
                       peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
                       mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
-                      seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference)
+                      seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference,
+                      refine_photometric=args.refine_photometric)
 
 
 def run(args) -> int:

@@ -34,7 +34,10 @@ Choices, each measured on the default scene (docs/sfm.md):
 - pixel thresholds suited to 320x240 (COLMAP's defaults are for megapixel images): RANSAC 1 px,
   triangulation / filtering ``pixel_error`` (1.5 px), absolute pose 2x that, all at the input
   resolution (pycolmap's mappers; the orbit mapper: 2 px while growing, 1 px at the end);
-- ``mapper="incremental"`` or ``"global"`` (GLOMAP, measured worse here): pycolmap's.
+- ``mapper="incremental"`` or ``"global"`` (GLOMAP, measured worse here): pycolmap's;
+- ``refine_photometric`` (opt-in, 0 by default): that many steps of photometric pose refinement
+  through a 3DGS model of the images (:mod:`.sfm_photometric`) after the mapping; the refined poses
+  replace the model's, the report says it ran and, with the truth, the errors before it.
 """
 
 from __future__ import annotations
@@ -102,6 +105,7 @@ class SfmOptions:
     seed: int = 0
     patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
     patch_reference: str = "central"  # which observation of a track the others are matched against
+    refine_photometric: int = 0  # steps of photometric pose refinement through a 3DGS model (0: off)
     extra: dict = field(default_factory=dict)
 
     def check(self) -> None:
@@ -131,6 +135,9 @@ class SfmOptions:
                                 "--features flow")
         if self.patch_reference not in ("central", "contrast"):
             raise SatSplatError(f"unknown --patch-reference {self.patch_reference!r} (central or contrast)")
+        if not 0 <= self.refine_photometric <= 1_000_000:
+            raise SatSplatError(f"--refine-photometric must be 0 (off) or a number of steps, got "
+                                f"{self.refine_photometric}")
         if self.mapper == "orbit" and self.refine_intrinsics:
             raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
                                 "incremental or global")
@@ -335,12 +342,15 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
         models = [r.num_reg_images() for r in ranked]
         reproj = float(rec.compute_mean_reprojection_error()) / s
         mapping = {"mapper": mapper}
+    photometric = None
+    if opts.refine_photometric:
+        result, photometric = _refine_photometric(result, out, images, names, opts, truth_poses)
     report = SfmReport(
         images=len(names), registered=result.registered, unregistered=list(result.unregistered),
         models=models, points=result.points, mean_reprojection_error_px=reproj,
         track_length_mean=tl[0], track_length_median=tl[1], track_length_max=tl[2],
         seconds=round(time.time() - t0, 1), settings=_settings(opts, intr, refine, mapper),
-        priors=None if priors is None else priors.source, mapping=mapping)
+        priors=None if priors is None else priors.source, mapping=mapping, photometric=photometric)
     if truth_poses is not None:
         report.truth = str(truth_poses.source)
         try:
@@ -477,6 +487,35 @@ def _orbit_outputs(model, obs, names, intr, width: int, height: int, ims):
     return cams, model.X[keep], np.clip(rgb.round(), 0, 255).astype(np.uint8)
 
 
+def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opts: SfmOptions, truth_poses):
+    """The registered poses refined through a 3DGS model of the images (:mod:`.sfm_photometric`),
+    written over the model's; the report's account (with the errors before, when the truth is known)."""
+    from .colmap_model import write_colmap_text
+    from .sfm_photometric import photometric_options, refine_poses
+    from .transforms_json import write_transforms_json
+
+    before = None
+    if truth_poses is not None:
+        try:
+            e = compare_to_truth(result.poses, truth_poses)
+            before = {k: getattr(e, k) for k in ("centre_median_pct", "centre_max_pct", "rotation_median_deg",
+                                                 "rotation_max_deg")}
+        except SatSplatError:
+            before = None
+    popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads)
+    res = refine_poses(result.poses, options=popts)
+    poses = result.poses
+    write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
+    write_transforms_json(out / "transforms.json", res.cameras)
+    info = {"iterations": popts.iterations, "warmup": popts.warmup, "seconds": round(res.seconds, 1),
+            "gaussians": res.log["gaussians"],
+            "correction_deg_median": res.log["correction_deg_median"],
+            "correction_deg_max": res.log["correction_deg_max"],
+            "shift_median": res.log["shift_median"], "shift_max": res.log["shift_max"],
+            "final_loss": res.log["losses"][-1][1] if res.log["losses"] else None, "errors_before": before}
+    return _reload(out, images, names, result), info
+
+
 def _align_to_priors(result: "SfmResult", priors, out: Path, images: Path) -> dict:
     """Move the orbit model into the priors' frame (a least-squares similarity of the centres)."""
     from dataclasses import replace
@@ -555,6 +594,7 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: s
     d["intrinsics_source"] = None if intr is None else intr.source
     d["refine_intrinsics"] = refine
     d["mapper_used"] = mapper
+    d["refine_photometric"] = opts.refine_photometric
     return d
 
 

@@ -102,6 +102,7 @@ class SfmReport:
     errors: TruthErrors | None = None
     priors: str | None = None
     mapping: dict | None = None  # the mapper's own account (orbit mapper: seed, loop closure, dropped frames)
+    photometric: dict | None = None  # photometric pose refinement's account (steps, time, errors before it)
 
     def to_json(self) -> str:
         import json
@@ -128,9 +129,20 @@ class SfmReport:
         if predicted:
             lines[0] += (f"; {len(predicted)} frames placed by constant motion where PnP failed "
                          f"({', '.join(map(str, predicted))}: the least certain poses)")
+        ph = self.photometric
+        if ph:
+            lines.append(f"photometric pose refinement: {ph['iterations']} steps through a 3DGS model "
+                         f"({ph['gaussians']} Gaussians), {ph['seconds']:.0f} s; corrections median "
+                         f"{ph['correction_deg_median']:.2f} deg / max {ph['correction_deg_max']:.2f} deg")
+            b = ph.get("errors_before")
+            if b:
+                lines.append(f"before it: centre error median {b['centre_median_pct']:.2f} % / max "
+                             f"{b['centre_max_pct']:.2f} %, rotation median {b['rotation_median_deg']:.2f} deg / max "
+                             f"{b['rotation_max_deg']:.2f} deg")
         if self.errors is not None:
             e = self.errors
-            lines.append(f"against the true poses ({e.compared} images, similarity-aligned): centre error median "
+            lines.append(f"against the true poses{', after it' if ph else ''} ({e.compared} images, similarity-aligned): "
+                         f"centre error median "
                          f"{e.centre_median_pct:.2f} % / max {e.centre_max_pct:.2f} % of the centres' spread, "
                          f"rotation median {e.rotation_median_deg:.2f} deg / max {e.rotation_max_deg:.2f} deg")
         return "\n".join(lines)

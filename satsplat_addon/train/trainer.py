@@ -122,6 +122,11 @@ class Trainer:
             if cfg.opacity_reset_every and done % cfg.opacity_reset_every == 0:
                 reset_opacity(self.tr)
 
+    def view_model(self, view: View) -> GaussianModel:
+        """The Gaussians rendered for ``view`` in a training step: the trainable model (a subclass
+        may move them per view, e.g. by a pose correction, :mod:`..poses.sfm_photometric`)."""
+        return self.tr.model()
+
     def train_step(self) -> dict:
         cfg = self.cfg
         it = self.step + 1
@@ -135,7 +140,7 @@ class Trainer:
         else:
             bg = None
         background = bg if bg is not None else torch.tensor(cfg.background, device=self.device)
-        out = render(self.tr.model(), view.camera, background=background, sh_degree=degree,
+        out = render(self.view_model(view), view.camera, background=background, sh_degree=degree,
                      block_size=cfg.block_size, backend=cfg.backend)
         target = self._target(view, bg)
         loss = photometric_loss(out.rgb, target, cfg.lambda_dssim)

@@ -1,0 +1,98 @@
+"""Photometric pose refinement (``poses.sfm_photometric``) of SfM outputs, against the true poses.
+
+    python bench/sfm_photometric_bench.py --sfm SFM_OUT --truth SCENE [--iterations 3000] [--warmup 1000]
+        [--rotation-lr 1e-3] [--translation-lr 1e-3] [--train key=value ...] [--out REFINED] [--json FILE]
+
+``SFM_OUT`` is a ``satsplat sfm`` output (``sparse/0`` and ``images/``), ``SCENE`` a scene with true
+poses (e.g. assets/default_scene). Prints the centre (% of the true centres' spread) and rotation
+errors after a similarity alignment before and after, and the wall time; ``--out`` writes the
+refined poses as a scene (COLMAP text, the SfM points), ``--json`` the numbers. The machine may be
+shared: times are indicative.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from satsplat_addon.poses import load_poses, write_colmap_text  # noqa: E402
+from satsplat_addon.poses.sfm_photometric import PhotometricOptions, refine_poses  # noqa: E402
+from satsplat_addon.poses.sfm_report import compare_to_truth  # noqa: E402
+from satsplat_addon.poses.types import PoseSet  # noqa: E402
+
+
+def _value(text: str):
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def line(e) -> str:
+    return (f"centre {e.centre_median_pct:.3f} / {e.centre_max_pct:.3f} %, rotation {e.rotation_median_deg:.3f} / "
+            f"{e.rotation_max_deg:.3f} deg")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sfm", type=Path, required=True)
+    ap.add_argument("--truth", type=Path, required=True)
+    ap.add_argument("--iterations", type=int, default=3000)
+    ap.add_argument("--warmup", type=int, default=1000)
+    ap.add_argument("--rotation-lr", type=float, default=3e-3)
+    ap.add_argument("--translation-lr", type=float, default=3e-3)
+    ap.add_argument("--lr-final-mult", type=float, default=0.1)
+    ap.add_argument("--keep-mean", action="store_true", help="do not remove the mean correction (gauge free)")
+    ap.add_argument("--train", nargs="*", default=[], help="TrainConfig overrides key=value")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--monitor-every", type=int, default=250, help="print the errors every N steps")
+    ap.add_argument("--out", type=Path)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    got = load_poses(a.sfm)
+    truth = load_poses(a.truth)
+    before = compare_to_truth(got, truth)
+    print(f"before: {line(before)}", flush=True)
+    train = dict(kv.split("=", 1) for kv in a.train)
+    opts = PhotometricOptions(iterations=a.iterations, warmup=a.warmup, rotation_lr=a.rotation_lr,
+                              translation_lr=a.translation_lr, lr_final_mult=a.lr_final_mult,
+                              remove_mean=not a.keep_mean, seed=a.seed, threads=a.threads,
+                              train={k: _value(v) for k, v in train.items()})
+    t0 = time.perf_counter()
+    trace = []
+
+    def monitor(step, cams):
+        e = compare_to_truth(PoseSet(cams, got.source), truth)
+        trace.append([step, e.centre_median_pct, e.centre_max_pct, e.rotation_median_deg, e.rotation_max_deg])
+        print(f"  step {step}: {line(e)} ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    res = refine_poses(got, options=opts, monitor=monitor, monitor_every=a.monitor_every)
+    wall = time.perf_counter() - t0
+    refined = PoseSet(res.cameras, got.source, got.image_dir, got.points_xyz, got.points_rgb)
+    after = compare_to_truth(refined, truth)
+    print(f"after:  {line(after)}  ({wall:.0f} s, {res.log['gaussians']} Gaussians, corrections median "
+          f"{res.log['correction_deg_median']:.3f} deg / shift {res.log['shift_median']:.4f})", flush=True)
+    print("loss:", res.log["losses"][-1])
+    if a.out is not None:
+        write_colmap_text(a.out / "sparse" / "0", res.cameras, got.points_xyz, got.points_rgb)
+    if a.json is not None:
+        keys = ("centre_median_pct", "centre_max_pct", "rotation_median_deg", "rotation_max_deg")
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps({"sfm": str(a.sfm), "truth": str(a.truth), "seconds": wall,
+                                      "before": {k: getattr(before, k) for k in keys},
+                                      "after": {k: getattr(after, k) for k in keys},
+                                      "trace": trace, "per_image_after": after.per_image, "log": res.log}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,257 @@
+"""Photometric pose refinement: camera poses refined through a 3DGS model of the images (CPU or CUDA).
+
+``refine_poses(poses, ...)`` trains a 3DGS model (the project's trainer, :mod:`..train`) on every
+posed image while it optimises one small rigid correction per camera, and returns the corrected
+cameras. The loss is the trainer's (L1 + D-SSIM, the void penalty); the gradient reaches the
+corrections through the renderer's own backward (torch or numba): for view ``i`` the Gaussians
+are moved by the inverse of its correction before rendering with the camera as it was,
+
+    X' = A_i (X - c) + c + e b_i,    q' = q(A_i) q
+
+(``A_i = exp(w_i)``, ``w_i`` an axis-angle 3-vector, ``b_i`` a translation in units of the
+scene's extent ``e``, ``c`` the centre of the scene bound), which is the same image as the camera
+``R' = R A_i``, ``t' = t + R (c - A_i c + e b_i)`` sees of the unmoved Gaussians. Rotating about
+the object's centre rather than the camera's keeps the two kinds of correction apart (a
+rotation about ``c`` changes the view of the object, a translation shifts it on the image).
+View-dependent colour (SH) is evaluated with the moved Gaussians' directions unrotated; for
+corrections of a degree or less the difference is far below what the images resolve.
+
+Choices:
+
+- every camera has its own Adam state, stepped only when its view is rendered (a camera is seen
+  once per pass over the images: a shared Adam would keep moving it by momentum in between);
+- ``warmup`` Gaussian-only steps first (the poses cannot be refined against a model that does not
+  yet resemble the images), then rates decaying log-linearly by ``lr_final_mult`` to the end;
+- the gauge (a common rigid motion of all cameras and the model changes no image) is fixed by
+  removing the mean correction after every pose step, so the model's frame stays the input's;
+- all images train (no held-out split): every pose must be seen.
+
+Inputs and outputs are plain data (a :class:`PoseSet` with its images; cameras back); errors on
+bad input raise :class:`SatSplatError`. Nothing here writes files (:mod:`.sfm` writes the result).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..errors import SatSplatError
+from ..io.progress import Cancelled, ProgressCallback
+from .types import PoseSet
+
+
+@dataclass(frozen=True)
+class PhotometricOptions:
+    iterations: int = 3000  # trainer steps in all (one image each)
+    warmup: int = 1000  # of them Gaussian-only, before the poses move
+    rotation_lr: float = 3e-3  # Adam rate of the axis-angle corrections (radians per step)
+    translation_lr: float = 3e-3  # Adam rate of the translations (fraction of the scene extent per step)
+    lr_final_mult: float = 0.1  # the pose rates decay log-linearly to this fraction at the last step
+    remove_mean: bool = True  # fix the gauge by removing the mean correction after each pose step
+    seed: int = 0
+    threads: int = 2
+    device: str = "auto"  # cpu, cuda, or auto (cuda when available)
+    train: dict = field(default_factory=dict)  # TrainConfig overrides (e.g. sh_degree, densify_until)
+
+    def check(self) -> None:
+        if self.iterations < 1:
+            raise SatSplatError(f"photometric refinement needs at least 1 iteration, got {self.iterations}")
+        if not 0 <= self.warmup < self.iterations:
+            raise SatSplatError(f"the photometric warm-up ({self.warmup} steps) must be shorter than the refinement "
+                                f"({self.iterations} steps)")
+        for name in ("rotation_lr", "translation_lr", "lr_final_mult"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
+
+    def train_config(self):
+        from ..train import TrainConfig
+
+        base = dict(iterations=self.iterations, seed=self.seed, threads=self.threads, device=self.device,
+                    test_every=0, eval_every=0, checkpoint_every=0)
+        unknown = sorted(set(self.train) & {"iterations", "test_every"})
+        if unknown:
+            raise SatSplatError(f"photometric refinement sets {', '.join(unknown)} itself")
+        return TrainConfig.from_json({}, **base, **self.train)
+
+
+def photometric_options(iterations: int, seed: int = 0, threads: int = -1) -> PhotometricOptions:
+    """The defaults for ``iterations`` steps (``satsplat sfm --refine-photometric``): the first
+    third Gaussian-only; ``threads`` -1: torch's default."""
+    return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
+                              threads=0 if threads is None or threads < 0 else int(threads))
+
+
+@dataclass
+class PhotometricResult:
+    cameras: tuple  # the corrected cameras, in the input's order
+    rotation_deg: np.ndarray  # (N,) size of each camera's rotation correction
+    shift: np.ndarray  # (N,) how far each camera centre moved (scene units)
+    seconds: float
+    log: dict  # settings, loss at intervals, the model's size
+
+
+def _axis_angle_quat(w):
+    """Unit quaternion (w, x, y, z) of the axis-angle vector ``w`` (3,), smooth at 0."""
+    import torch
+
+    theta = torch.sqrt((w * w).sum() + 1e-30)
+    k = torch.where(theta < 1e-4, 0.5 - theta * theta / 48.0, torch.sin(0.5 * theta) / theta)
+    return torch.cat([torch.cos(0.5 * theta).reshape(1), k * w])
+
+
+def _quat_mul(a, b):
+    """Hamilton product a * b of a (4,) quaternion and (N, 4) quaternions (w, x, y, z)."""
+    import torch
+
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                        aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+
+
+def rotation_of(w: np.ndarray) -> np.ndarray:
+    """The rotation matrix of an axis-angle vector (numpy, Rodrigues)."""
+    w = np.asarray(w, np.float64)
+    theta = float(np.linalg.norm(w))
+    if theta < 1e-12:
+        return np.eye(3)
+    k = w / theta
+    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(theta) * Kx + (1 - math.cos(theta)) * Kx @ Kx
+
+
+def corrected_camera(cam, w: np.ndarray, b: np.ndarray, centre: np.ndarray, extent: float):
+    """The camera whose image of the scene is ``cam``'s of the Gaussians moved by (w, b) (module docstring)."""
+    from dataclasses import replace
+
+    A = rotation_of(w)
+    R = cam.R @ A
+    t = cam.t + cam.R @ (centre - A @ centre + extent * np.asarray(b, np.float64))
+    # re-orthonormalise against rounding
+    U, _, Vt = np.linalg.svd(R)
+    return replace(cam, R=U @ Vt, t=t)
+
+
+def moved_gaussians(model, w, b, centre, extent: float):
+    """``model`` (a :class:`GaussianModel`) moved by the correction ``(w, b)`` (torch (3,) tensors,
+    differentiable): ``X' = A (X - c) + c + e b``, quaternions rotated by ``A = exp(w)``."""
+    from ..gaussians import GaussianModel
+    from ..gaussians.activations import rotation_matrices
+
+    q = _axis_angle_quat(w)
+    A = rotation_matrices(q)
+    means = (model.means - centre) @ A.T + centre + extent * b
+    return GaussianModel(means=means, f_dc=model.f_dc, f_rest=model.f_rest, opacity=model.opacity,
+                         log_scales=model.log_scales, quats=_quat_mul(q, model.quats))
+
+
+def _make_trainer(data, cfg, device, opts: PhotometricOptions):
+    import torch
+
+    from ..train.trainer import Trainer
+
+    class PoseTrainer(Trainer):
+        """The trainer with one rigid correction per camera applied to the Gaussians of its view."""
+
+        def __init__(self):
+            super().__init__(data, cfg, device)
+            n = len(data.poses.cameras)
+            dt = torch.float32
+            self.w = [torch.zeros(3, dtype=dt, device=device, requires_grad=True) for _ in range(n)]
+            self.b = [torch.zeros(3, dtype=dt, device=device, requires_grad=True) for _ in range(n)]
+            self.pose_opt = torch.optim.Adam([{"params": self.w, "lr": opts.rotation_lr, "name": "w"},
+                                              {"params": self.b, "lr": opts.translation_lr, "name": "b"}],
+                                             lr=0.0, eps=1e-15)
+            self.centre = torch.as_tensor(np.asarray(data.centre, np.float64), dtype=dt, device=device)
+            self.extent = float(data.extent)
+            self.posing = False
+
+        def view_model(self, view):
+            base = self.tr.model()
+            if not self.posing:
+                return base
+            i = view.index
+            return moved_gaussians(base, self.w[i], self.b[i], self.centre, self.extent)
+
+        def pose_step(self, it: int) -> None:
+            if not self.posing:
+                return
+            frac = (it - opts.warmup) / max(1, opts.iterations - opts.warmup)
+            mult = math.exp(math.log(opts.lr_final_mult) * min(max(frac, 0.0), 1.0))
+            for g in self.pose_opt.param_groups:
+                g["lr"] = mult * (opts.rotation_lr if g["name"] == "w" else opts.translation_lr)
+            self.pose_opt.step()
+            self.pose_opt.zero_grad(set_to_none=True)
+            if opts.remove_mean:
+                with torch.no_grad():
+                    for group in (self.w, self.b):
+                        mean = torch.stack(group).mean(0)
+                        for p in group:
+                            p.sub_(mean)
+
+    return PoseTrainer()
+
+
+def _cameras(trainer, poses: PoseSet, data) -> tuple:
+    centre, extent = np.asarray(data.centre, np.float64), float(data.extent)
+    W = [w.detach().cpu().double().numpy() for w in trainer.w]
+    B = [b.detach().cpu().double().numpy() for b in trainer.b]
+    return tuple(corrected_camera(c, w, b, centre, extent) for c, w, b in zip(poses.cameras, W, B))
+
+
+def refine_poses(poses: PoseSet, image_dir=None, options: PhotometricOptions | None = None, *,
+                 progress: ProgressCallback | None = None, monitor=None, monitor_every: int = 250
+                 ) -> PhotometricResult:
+    """Refine the poses of ``poses`` (with its images: ``poses.image_dir`` or ``image_dir``) through
+    a 3DGS model trained on them (module docstring). ``progress(done, total)`` returning False
+    cancels (:class:`Cancelled`); ``monitor(step, cameras)`` is called with the corrected cameras
+    every ``monitor_every`` steps once the poses move (for diagnostics)."""
+    import torch
+
+    from ..torch_env import torch_device
+    from ..train.data import load_scene_data
+
+    opts = options if options is not None else PhotometricOptions()
+    opts.check()
+    if not isinstance(poses, PoseSet):
+        raise SatSplatError(f"photometric refinement takes a PoseSet, got {type(poses).__name__}")
+    if len(poses.cameras) < 2:
+        raise SatSplatError(f"photometric refinement needs at least 2 posed images, got {len(poses.cameras)}",
+                            poses.source)
+    cfg = opts.train_config()
+    device = torch_device(cfg.device)
+    threads_before = torch.get_num_threads()
+    if cfg.threads and device.type == "cpu":
+        torch.set_num_threads(cfg.threads)
+    t0 = time.perf_counter()
+    try:
+        data = load_scene_data(poses, image_dir, 0, cfg.void_threshold, cfg.void_erode, device,
+                               cfg.resolution_scale)
+        trainer = _make_trainer(data, cfg, device, opts)
+        losses = []
+        for it in range(1, opts.iterations + 1):
+            trainer.posing = it > opts.warmup
+            info = trainer.train_step()
+            trainer.pose_step(it)
+            if it % 100 == 0 or it == opts.iterations:
+                losses.append([it, round(info["loss"], 6), round(info["psnr"], 3), info["n"]])
+            if monitor is not None and trainer.posing and it % monitor_every == 0:
+                monitor(it, _cameras(trainer, poses, data))
+            if progress is not None and progress(it, opts.iterations) is False:
+                raise Cancelled(f"photometric refinement cancelled at step {it} of {opts.iterations}")
+        cams = _cameras(trainer, poses, data)
+        W = np.array([w.detach().cpu().double().numpy() for w in trainer.w])
+    finally:
+        torch.set_num_threads(threads_before)
+    centre, extent = np.asarray(data.centre, np.float64), float(data.extent)
+    rot = np.degrees(np.linalg.norm(W, axis=1))
+    shift = np.array([np.linalg.norm(a.center - c.center) for a, c in zip(cams, poses.cameras)])
+    log = {"options": {k: v for k, v in asdict(opts).items()}, "train": cfg.to_json(), "losses": losses,
+           "gaussians": len(trainer.tr), "extent": extent, "centre": centre.tolist(),
+           "correction_deg_median": float(np.median(rot)), "correction_deg_max": float(rot.max()),
+           "shift_median": float(np.median(shift)), "shift_max": float(shift.max())}
+    return PhotometricResult(cams, rot, shift, time.perf_counter() - t0, log)

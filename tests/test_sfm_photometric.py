@@ -1,0 +1,156 @@
+"""Photometric pose refinement (``poses.sfm_photometric``): the correction moves the Gaussians
+exactly as the corrected camera would see them; poses perturbed by ~1 deg / a few % of the orbit
+come back towards the truth that rendered the images; bad input is one clear error."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import orbit_cameras
+from _train_scene import ground_truth, make_scene
+from satsplat_addon.cli import main as cli_main
+from satsplat_addon.errors import SatSplatError
+from satsplat_addon.poses import load_poses
+from satsplat_addon.poses.sfm_photometric import (PhotometricOptions, corrected_camera, moved_gaussians,
+                                                  refine_poses)
+from satsplat_addon.poses.sfm_report import SfmReport
+from satsplat_addon.poses.types import PoseSet
+from satsplat_addon.render import render
+
+
+def _rodrigues(axis, angle):
+    k = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def _errors(cams, truth):
+    """(centre errors as % of the true centres' RMS spread, rotation errors deg) after a least-squares
+    similarity (Umeyama), written apart from the project's report code."""
+    src = np.array([c.center for c in cams])
+    dst = np.array([c.center for c in truth])
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    U, S, Vt = np.linalg.svd(b.T @ a / len(src))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = np.trace(np.diag(S) @ D) / (a ** 2).sum(1).mean()
+    spread = np.sqrt((b ** 2).sum(1).mean())
+    centre = np.linalg.norm(s * src @ R.T + mu_d - s * R @ mu_s - dst, axis=1) / spread * 100
+    rot = [np.degrees(np.arccos(np.clip((np.trace(t.R @ (c.R @ R.T).T) - 1) / 2, -1, 1))) for c, t in zip(cams, truth)]
+    return centre, np.array(rot)
+
+
+def test_a_correction_moves_the_gaussians_as_the_corrected_camera_sees_them():
+    gt = ground_truth(n=200)
+    cam = orbit_cameras(1, radius=4.5, width=48, height=36, f=43.0)[0]
+    centre, extent = np.array([0.1, -0.2, 0.05]), 3.0
+    w, b = np.array([0.02, -0.015, 0.01]), np.array([0.004, 0.003, -0.006])
+    with torch.no_grad():
+        moved = moved_gaussians(gt, torch.tensor(w, dtype=torch.float32), torch.tensor(b, dtype=torch.float32),
+                                torch.tensor(centre, dtype=torch.float32), extent)
+        a = render(moved, cam, backend="torch").rgb
+        ref = render(gt, corrected_camera(cam, w, b, centre, extent), backend="torch").rgb
+        plain = render(gt, cam, backend="torch").rgb
+    assert (a - plain).abs().max() > 0.05  # the correction is visible ...
+    assert (a - ref).abs().max() < 2e-3  # ... and is the corrected camera's image
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    folder, _ = make_scene(tmp_path_factory.mktemp("photometric") / "truth", views=32, width=48, height=36,
+                           points=400, point_noise=0.005)
+    return folder
+
+
+def _perturbed(truth: PoseSet, deg: float, pct: float, seed: int = 1) -> PoseSet:
+    rng = np.random.default_rng(seed)
+    spread = np.sqrt(((truth.centers() - truth.centers().mean(0)) ** 2).sum(1).mean())
+    cams = []
+    for c in truth.cameras:
+        R = _rodrigues(rng.normal(size=3), np.radians(deg)) @ c.R
+        C = c.center + rng.normal(size=3) / np.sqrt(3) * pct / 100 * spread
+        cams.append(replace(c, R=R, t=-R @ C))
+    return PoseSet(cams, truth.source, truth.image_dir, truth.points_xyz, truth.points_rgb)
+
+
+@pytest.mark.slow
+def test_refinement_brings_perturbed_poses_back_towards_the_truth(scene):
+    """32 views at 48x36 perturbed by 1 deg / 2 % (1.2 deg, 1.5 % after the alignment); measured
+    after 1,000 steps: 0.67 deg, 1.0 % (about 40 s on 2 shared cores, minutes under load)."""
+    truth = load_poses(scene)
+    start = _perturbed(truth, deg=1.0, pct=2.0)
+    c0, r0 = _errors(start.cameras, truth.cameras)
+    opts = PhotometricOptions(iterations=1000, warmup=200, rotation_lr=4e-3, translation_lr=4e-3, threads=2,
+                              train=dict(densify_from=100, densify_until=400, densify_every=100,
+                                         opacity_reset_every=0, sh_degree=0, feature_lr=0.01, opacity_lr=0.05))
+    res = refine_poses(start, options=opts)
+    c1, r1 = _errors(res.cameras, truth.cameras)
+    assert len(res.cameras) == len(truth.cameras)
+    assert [c.name for c in res.cameras] == [c.name for c in start.cameras]
+    assert np.median(r1) < 0.75 * np.median(r0), (np.median(r0), np.median(r1))
+    assert np.median(c1) < 0.85 * np.median(c0), (np.median(c0), np.median(c1))
+    assert res.log["losses"] and res.seconds > 0
+
+
+def test_bad_input_is_one_clear_error(scene, tmp_path):
+    truth = load_poses(scene)
+    no_images = PoseSet(truth.cameras, truth.source, tmp_path / "missing", truth.points_xyz, truth.points_rgb)
+    with pytest.raises(SatSplatError, match="image folder"):
+        refine_poses(no_images, options=PhotometricOptions(iterations=2, warmup=1))
+    with pytest.raises(SatSplatError, match="warm-up"):
+        refine_poses(truth, options=PhotometricOptions(iterations=10, warmup=10))
+    with pytest.raises(SatSplatError, match="positive"):
+        refine_poses(truth, options=PhotometricOptions(iterations=10, warmup=1, rotation_lr=0.0))
+    with pytest.raises(SatSplatError, match="PoseSet"):
+        refine_poses(list(truth.cameras), options=PhotometricOptions(iterations=10, warmup=1))
+    assert cli_main(["sfm", "--images", str(scene / "images"), "--out", str(tmp_path / "o"),
+                     "--refine-photometric", "-3"]) == 2
+
+
+def test_the_report_says_the_refinement_ran_and_the_errors_before():
+    rep = SfmReport(images=3, registered=3, unregistered=[], models=[3], points=10, mean_reprojection_error_px=0.5,
+                    track_length_mean=3.0, track_length_median=3.0, track_length_max=3, seconds=1.0, settings={},
+                    photometric={"iterations": 900, "warmup": 300, "seconds": 12.0, "gaussians": 5000,
+                                 "correction_deg_median": 0.2, "correction_deg_max": 0.5,
+                                 "errors_before": {"centre_median_pct": 0.52, "centre_max_pct": 1.9,
+                                                   "rotation_median_deg": 0.43, "rotation_max_deg": 1.14}})
+    text = rep.summary()
+    assert "photometric pose refinement: 900 steps" in text
+    assert "before it: centre error median 0.52 % / max 1.90 %, rotation median 0.43 deg" in text
+    assert '"photometric"' in rep.to_json()
+
+
+def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_path):
+    import shutil
+
+    from satsplat_addon.poses.sfm import SfmOptions, SfmResult, _refine_photometric
+
+    out = tmp_path / "out"
+    shutil.copytree(scene, out)
+    truth = load_poses(scene)
+    start = _perturbed(truth, deg=1.0, pct=2.0)
+    from satsplat_addon.poses import write_colmap_text
+
+    write_colmap_text(out / "sparse" / "0", start.cameras, start.points_xyz, start.points_rgb)
+    got = load_poses(out / "sparse" / "0")
+    result = SfmResult(got, len(got.cameras), len(got.cameras), (), len(got.points_xyz), out)
+    opts = SfmOptions(refine_photometric=30, threads=2)
+    opts.check()
+    refined, info = _refine_photometric(result, out, out / "images", [c.name for c in got.cameras], opts, truth)
+    assert info["iterations"] == 30 and info["warmup"] == 10 and info["seconds"] > 0
+    c0, r0 = _errors(got.cameras, truth.cameras)
+    assert info["errors_before"]["rotation_median_deg"] == pytest.approx(np.median(r0), rel=1e-6)
+    assert info["errors_before"]["centre_median_pct"] == pytest.approx(np.median(c0), rel=1e-6)
+    written = load_poses(out / "sparse" / "0")
+    assert [c.name for c in written.cameras] == [c.name for c in got.cameras]
+    moved = max(np.linalg.norm(a.center - b.center) for a, b in zip(written.cameras, got.cameras))
+    assert moved > 0 and len(written.points_xyz) == len(got.points_xyz)
+    assert refined.poses.cameras[0].same_as(written.cameras[0], atol=1e-6)
+    assert load_poses(out / "transforms.json").cameras[0].same_as(written.cameras[0], atol=1e-5)
+    with pytest.raises(SatSplatError, match="refine-photometric"):
+        SfmOptions(refine_photometric=-1).check()
