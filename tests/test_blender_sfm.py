@@ -48,3 +48,31 @@ def test_poses_from_images_without_pycolmap_or_scipy_says_where_to_get_them(addo
                                            "in the add-on preferences set Torch site-packages"):
         bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
     assert not (tmp_path / "o").exists()
+
+
+def test_poses_from_images_photometric_steps_reach_the_core_and_need_torch(addon, tmp_path, monkeypatch):
+    from satsplat_addon.blender import ops_poses
+    from satsplat_addon.errors import SatSplatError
+
+    seen = []
+
+    def core(images, out, opts, **kw):  # stands in for the core SfM: records what the operator asks for
+        seen.append(opts)
+        raise SatSplatError("stopped after the options")
+
+    monkeypatch.setattr("satsplat_addon.poses.sfm.run_sfm", core)
+    with pytest.raises(RuntimeError, match="stopped after the options"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"),
+                                   refine_photometric=3000)
+    assert [o.refine_photometric for o in seen] == [3000]
+    # without torch it says so before anything runs, and how to go on without it
+    monkeypatch.setattr(ops_poses.torch_env, "torch_available", lambda: False)
+    with pytest.raises(RuntimeError, match=r"Photometric Steps \(3000\) trains a 3DGS model, which needs torch: "
+                                           r"torch is not available.*or set Photometric Steps to 0"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"),
+                                   refine_photometric=3000)
+    assert len(seen) == 1
+    # the default leaves it off and needs no torch
+    with pytest.raises(RuntimeError, match="stopped after the options"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
+    assert seen[-1].refine_photometric == 0

@@ -6,9 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, FloatProperty, StringProperty
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
+from .. import torch_env
 from ..errors import SatSplatError
 from ..pipeline.scene import scene_root
 from ..poses import load_poses
@@ -80,7 +81,7 @@ def sfm_options(op):
 
     intr = read_intrinsics(bpy.path.abspath(op.intrinsics_path)) if op.intrinsics_path else None
     priors = bpy.path.abspath(op.priors_path) if op.priors_path else None
-    return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors)
+    return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors, refine_photometric=op.refine_photometric)
 
 
 def run_sfm_poses(images: str, out: str, opts, focal: float = 0.0, allow_partial: bool = False, progress=None):
@@ -94,6 +95,9 @@ def run_sfm_poses(images: str, out: str, opts, focal: float = 0.0, allow_partial
         raise SatSplatError(f"Poses from Images needs {' and '.join(missing)}, which Blender's Python does not "
                             "have: in the add-on preferences set Torch site-packages to the site-packages of a "
                             f"Python 3.11 environment that has them (pip install {' '.join(missing)}), then try again")
+    if opts.refine_photometric and not torch_env.torch_available():
+        raise SatSplatError(f"Photometric Steps ({opts.refine_photometric}) trains a 3DGS model, which needs torch: "
+                            f"{torch_env.torch_missing_message()}, or set Photometric Steps to 0")
     from ..poses.sfm_inputs import focal_intrinsics
     from ..poses.sfm_report import find_truth
 
@@ -122,6 +126,10 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                            description="find features on copies enlarged this much")
     priors_path: StringProperty(name="Pose Priors", subtype="FILE_PATH", default="",
                                 description="CSV name,x,y,z,sigma or JSON: nominal camera positions in metres")
+    refine_photometric: IntProperty(name="Photometric Steps", default=0, min=0, soft_max=6000, max=1_000_000,
+                                    description="then refine the poses through a 3DGS model of the images, this many "
+                                                "training steps (0: off; 3000 takes about 5 minutes on 2 CPU cores "
+                                                "and needs torch)")
     allow_partial: BoolProperty(name="Accept partial", default=False,
                                 description="import the largest model even when some images stay unregistered")
 
