@@ -27,7 +27,9 @@ from types import SimpleNamespace
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from satsplat_addon.assets import DEFAULT_DETECTOR  # noqa: E402
 from satsplat_addon.detect import Detector  # noqa: E402
+from satsplat_addon.detect.detector import DEFAULT_CONF, EVAL_CONF  # noqa: E402
 from satsplat_addon.errors import SatSplatError  # noqa: E402
 from satsplat_addon.io.atomic import read_json  # noqa: E402
 from satsplat_addon.pipeline.experiment import EXPERIMENT_METHODS, SATELLITES, scene_folder  # noqa: E402
@@ -35,9 +37,6 @@ from satsplat_addon.pipeline.run import RunSettings, run_scene  # noqa: E402
 from satsplat_addon.pipeline.scene import load_scene  # noqa: E402
 from satsplat_addon.pipeline.stages import RigConfig  # noqa: E402
 from satsplat_addon.pipeline.table import score_transferred  # noqa: E402
-
-DETECTOR = Path(__file__).resolve().parents[1] / "assets" / "detector" / "satsplat_yolo11n.onnx"
-
 
 class StoredChoices:
     """``SatelliteTable.row(rig, method).params`` over another experiment's stored rows."""
@@ -80,8 +79,9 @@ def main(argv=None) -> int:
         scene = load_scene(scene_folder(sat, a.scenes))
         settings = RunSettings(rigs=tuple(RigConfig(m, r, a.m, a.seed) for m, r in a.rigs), methods=EXPERIMENT_METHODS,
                                partmap_optional=True, frames=None, depth=True)
-        run = run_scene(scene, Detector(DETECTOR, conf=0.001), settings, a.out / a.satellite,
-                        render_detector=Detector(DETECTOR, conf=0.25))
+        # the experiment's detectors: real frames at the evaluation threshold, renders at the default
+        run = run_scene(scene, Detector(DEFAULT_DETECTOR, conf=EVAL_CONF), settings, a.out / a.satellite,
+                        render_detector=Detector(DEFAULT_DETECTOR, conf=DEFAULT_CONF))
         table = score_transferred(run, a.satellite, source)
     except SatSplatError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import SatSplatError
 from ..io.progress import Cancelled, ProgressCallback
+from .sfm_geometry import so3_exp
 from .types import PoseSet
 
 
@@ -113,22 +114,11 @@ def _quat_mul(a, b):
                         aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
 
 
-def rotation_of(w: np.ndarray) -> np.ndarray:
-    """The rotation matrix of an axis-angle vector (numpy, Rodrigues)."""
-    w = np.asarray(w, np.float64)
-    theta = float(np.linalg.norm(w))
-    if theta < 1e-12:
-        return np.eye(3)
-    k = w / theta
-    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(theta) * Kx + (1 - math.cos(theta)) * Kx @ Kx
-
-
 def corrected_camera(cam, w: np.ndarray, b: np.ndarray, centre: np.ndarray, extent: float):
     """The camera whose image of the scene is ``cam``'s of the Gaussians moved by (w, b) (module docstring)."""
     from dataclasses import replace
 
-    A = rotation_of(w)
+    A = so3_exp(np.asarray(w, np.float64))
     R = cam.R @ A
     t = cam.t + cam.R @ (centre - A @ centre + extent * np.asarray(b, np.float64))
     # re-orthonormalise against rounding
