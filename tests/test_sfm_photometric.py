@@ -97,6 +97,30 @@ def test_refinement_brings_perturbed_poses_back_towards_the_truth(scene):
     assert res.log["losses"] and res.seconds > 0
 
 
+def test_two_rounds_are_one_round_then_another_from_its_poses(scene):
+    """A round trains a new model from the last round's poses: two rounds give exactly what two
+    separate refinements give, one after the other; the log and the monitor count on."""
+    truth = load_poses(scene)
+    start = _perturbed(truth, deg=1.0, pct=2.0)
+    kw = dict(iterations=24, warmup=8, threads=1, silhouette_weight=1.0, train=dict(sh_degree=0))
+    steps = []
+    both = refine_poses(start, options=PhotometricOptions(rounds=2, **kw), monitor=lambda s, c: steps.append(s),
+                        monitor_every=8)
+    first = refine_poses(start, options=PhotometricOptions(**kw))
+    again = PoseSet(first.cameras, start.source, start.image_dir, start.points_xyz, start.points_rgb)
+    second = refine_poses(again, options=PhotometricOptions(**kw))
+    for a, b in zip(both.cameras, second.cameras):
+        assert a.same_as(b, atol=1e-9)
+    assert not first.cameras[0].same_as(second.cameras[0], atol=1e-9)  # the second round moved them again
+    assert [r["round"] for r in both.log["rounds"]] == [1, 2] and both.log["losses"][-1][0] == 48
+    assert steps == [16, 24, 40, 48]
+    # the corrections reported are from the input poses, over both rounds
+    angle = np.degrees(np.arccos(np.clip((np.trace(both.cameras[3].R @ start.cameras[3].R.T) - 1) / 2, -1, 1)))
+    assert both.rotation_deg[3] == pytest.approx(angle, abs=1e-9)
+    with pytest.raises(SatSplatError, match="rounds"):
+        PhotometricOptions(rounds=0).check()
+
+
 def test_bad_input_is_one_clear_error(scene, tmp_path):
     truth = load_poses(scene)
     no_images = PoseSet(truth.cameras, truth.source, tmp_path / "missing", truth.points_xyz, truth.points_rgb)
@@ -112,6 +136,18 @@ def test_bad_input_is_one_clear_error(scene, tmp_path):
                      "--refine-photometric", "-3"]) == 2
 
 
+def test_the_silhouette_weight_sets_both_alpha_terms_of_the_trainer():
+    cfg = PhotometricOptions(iterations=30, warmup=10, silhouette_weight=0.7).train_config()
+    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight, cfg.iterations, cfg.test_every) == (0.7, 0.7, 30, 0)
+    cfg = PhotometricOptions(iterations=30, warmup=10, silhouette_weight=1.0,
+                             train={"cover_alpha_weight": 0.0}).train_config()
+    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (1.0, 0.0)  # an explicit override wins
+    cfg = PhotometricOptions(iterations=30, warmup=10).train_config()
+    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (0.1, 0.0)  # by default the trainer's own
+    with pytest.raises(SatSplatError, match="silhouette_weight"):
+        PhotometricOptions(iterations=30, warmup=10, silhouette_weight=-1.0).check()
+
+
 def test_the_report_says_the_refinement_ran_and_the_errors_before():
     rep = SfmReport(images=3, registered=3, unregistered=[], models=[3], points=10, mean_reprojection_error_px=0.5,
                     track_length_mean=3.0, track_length_median=3.0, track_length_max=3, seconds=1.0, settings={},
@@ -120,9 +156,32 @@ def test_the_report_says_the_refinement_ran_and_the_errors_before():
                                  "errors_before": {"centre_median_pct": 0.52, "centre_max_pct": 1.9,
                                                    "rotation_median_deg": 0.43, "rotation_max_deg": 1.14}})
     text = rep.summary()
-    assert "photometric pose refinement: 900 steps" in text
+    assert "photometric pose refinement: 900 steps through" in text
     assert "before it: centre error median 0.52 % / max 1.90 %, rotation median 0.43 deg" in text
     assert '"photometric"' in rep.to_json()
+    rep.photometric.update(rate=0.01, silhouette_weight=1.0, rounds=2)
+    assert ("photometric pose refinement: 900 steps x 2 rounds at rate 0.01, silhouette weight 1 through"
+            in rep.summary())
+
+
+def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
+    def summary(mapping, photometric=None):
+        return SfmReport(images=84, registered=84, unregistered=[], models=[84], points=9000,
+                         mean_reprojection_error_px=0.5, track_length_mean=4.0, track_length_median=3.0,
+                         track_length_max=29, seconds=60.0, settings={}, mapping=mapping,
+                         photometric=photometric).summary()
+
+    loop = {"closed": True, "common_tracks": 40, "inliers": 14, "scale": 1.003, "rotation_deg": 1.08}
+    assert "loop closed on only 14 inlier tracks" in summary({"loop_closure": loop})
+    assert "--photometric-rate 1e-2 --photometric-silhouette 1 --photometric-rounds 2" in summary(
+        {"loop_closure": loop})
+    strong = dict(loop, common_tracks=716, inliers=445)
+    assert "note:" not in summary({"loop_closure": strong})
+    assert "placed by constant motion, so the orbit may be bent" in summary(
+        {"loop_closure": strong, "predicted_registrations": [43, 44]})
+    ran = {"iterations": 3000, "warmup": 1000, "seconds": 300.0, "gaussians": 40000, "correction_deg_median": 1.0,
+           "correction_deg_max": 3.0}
+    assert "note:" not in summary({"loop_closure": loop}, ran)  # already refined
 
 
 def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_path):
@@ -139,10 +198,12 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     write_colmap_text(out / "sparse" / "0", start.cameras, start.points_xyz, start.points_rgb)
     got = load_poses(out / "sparse" / "0")
     result = SfmResult(got, len(got.cameras), len(got.cameras), (), len(got.points_xyz), out)
-    opts = SfmOptions(refine_photometric=30, threads=2)
+    opts = SfmOptions(refine_photometric=30, threads=2, photometric_rate=5e-3, photometric_silhouette=0.5,
+                      photometric_rounds=2)
     opts.check()
     refined, info = _refine_photometric(result, out, out / "images", [c.name for c in got.cameras], opts, truth)
     assert info["iterations"] == 30 and info["warmup"] == 10 and info["seconds"] > 0
+    assert info["rate"] == 5e-3 and info["silhouette_weight"] == 0.5 and info["rounds"] == 2
     c0, r0 = _errors(got.cameras, truth.cameras)
     assert info["errors_before"]["rotation_median_deg"] == pytest.approx(np.median(r0), rel=1e-6)
     assert info["errors_before"]["centre_median_pct"] == pytest.approx(np.median(c0), rel=1e-6)
@@ -154,3 +215,24 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     assert load_poses(out / "transforms.json").cameras[0].same_as(written.cameras[0], atol=1e-5)
     with pytest.raises(SatSplatError, match="refine-photometric"):
         SfmOptions(refine_photometric=-1).check()
+
+
+def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path, capsys):
+    from satsplat_addon.cli import build_parser
+    from satsplat_addon.cli.sfm import options_from_args
+    from satsplat_addon.poses.sfm import SfmOptions
+
+    base = ["sfm", "--images", str(tmp_path), "--out", str(tmp_path / "o"), "--refine-photometric", "30"]
+    opts = options_from_args(build_parser().parse_args(base))
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (3e-3, None, 1)
+    opts = options_from_args(build_parser().parse_args(base + ["--photometric-rate", "0.01",
+                                                               "--photometric-silhouette", "1",
+                                                               "--photometric-rounds", "2"]))
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (0.01, 1.0, 2)
+    for bad in ({"photometric_rate": 0.0}, {"photometric_rate": 0.5}, {"photometric_silhouette": -1.0},
+                {"photometric_rounds": 0}):
+        with pytest.raises(SatSplatError, match="--photometric-"):
+            SfmOptions(**bad).check()
+    capsys.readouterr()
+    assert cli_main(base + ["--photometric-rate", "0"]) == 2
+    assert "--photometric-rate" in capsys.readouterr().err

@@ -74,6 +74,11 @@ class SATSPLAT_OT_import_poses(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+# Photometric Steps' "Bent Orbit": satsplat sfm --photometric-rate 1e-2 --photometric-silhouette 1
+# --photometric-rounds 2 (docs/sfm.md)
+BENT_ORBIT = dict(photometric_rate=1e-2, photometric_silhouette=1.0, photometric_rounds=2)
+
+
 def sfm_options(op):
     """The operator's settings -> ``SfmOptions`` (what ``satsplat sfm`` builds from its flags)."""
     from ..poses.sfm import SfmOptions
@@ -81,7 +86,8 @@ def sfm_options(op):
 
     intr = read_intrinsics(bpy.path.abspath(op.intrinsics_path)) if op.intrinsics_path else None
     priors = bpy.path.abspath(op.priors_path) if op.priors_path else None
-    return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors, refine_photometric=op.refine_photometric)
+    return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors, refine_photometric=op.refine_photometric,
+                      **(BENT_ORBIT if op.photometric_bent else {}))
 
 
 def run_sfm_poses(images: str, out: str, opts, focal: float = 0.0, allow_partial: bool = False, progress=None):
@@ -130,6 +136,11 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                                     description="then refine the poses through a 3DGS model of the images, this many "
                                                 "training steps (0: off; 3000 takes about 5 minutes on 2 CPU cores "
                                                 "and needs torch)")
+    photometric_bent: BoolProperty(name="Bent Orbit", default=False,
+                                   description="with Photometric Steps: faster pose steps, the silhouettes "
+                                               "weighted up and two rounds (twice the time), for an orbit whose "
+                                               "loop closed weakly (the summary says so); it makes orbits that "
+                                               "were already close worse")
     allow_partial: BoolProperty(name="Accept partial", default=False,
                                 description="import the largest model even when some images stay unregistered")
 

@@ -73,6 +73,18 @@ def register(sub) -> None:
                    help="then refine the poses through a 3DGS model of the images: STEPS training steps (the first "
                         "third Gaussian-only) with one rigid correction per camera (0: off, the default; minutes "
                         "on a CPU, see docs/sfm.md)")
+    g.add_argument("--photometric-rate", type=number(0.0, 0.1, open_lo=True), default=d.photometric_rate,
+                   metavar="RATE",
+                   help="--refine-photometric: the pose corrections' Adam rate per step (radians; fraction of the "
+                        "scene extent), the most a camera moves per view (default 3e-3; 1e-2 for an orbit bent by "
+                        "a weak stretch, see docs/sfm.md)")
+    g.add_argument("--photometric-silhouette", type=number(0.0, 100.0), default=d.photometric_silhouette,
+                   metavar="W",
+                   help="--refine-photometric: weight of the silhouettes (alpha over black space and 1 - alpha "
+                        "inside the satellite; default: the trainer's own, 0.1 and 0; 1 for a bent orbit)")
+    g.add_argument("--photometric-rounds", type=integer(1, 20, "rounds"), default=d.photometric_rounds,
+                   metavar="N", help="--refine-photometric: run it N times, each with a new model from the last "
+                                     "poses (default 1; 2 for a bent orbit: each round takes minutes)")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")
@@ -108,7 +120,9 @@ def options_from_args(args):
                       peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
                       mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
                       seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference,
-                      refine_photometric=args.refine_photometric)
+                      refine_photometric=args.refine_photometric, photometric_rate=args.photometric_rate,
+                      photometric_silhouette=args.photometric_silhouette,
+                      photometric_rounds=args.photometric_rounds)
 
 
 def run(args) -> int:

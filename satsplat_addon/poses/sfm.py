@@ -37,11 +37,15 @@ Choices, each measured on the default scene (docs/sfm.md):
 - ``mapper="incremental"`` or ``"global"`` (GLOMAP, measured worse here): pycolmap's;
 - ``refine_photometric`` (opt-in, 0 by default): that many steps of photometric pose refinement
   through a 3DGS model of the images (:mod:`.sfm_photometric`) after the mapping; the refined poses
-  replace the model's, the report says it ran and, with the truth, the errors before it.
+  replace the model's, the report says it ran and, with the truth, the errors before it;
+  ``photometric_rate`` (3e-3), ``photometric_silhouette`` (None: the trainer's own) and
+  ``photometric_rounds`` (1) tune it for an orbit bent by a weak stretch (1e-2, 1 and 2: see
+  docs/sfm.md).
 """
 
 from __future__ import annotations
 
+import math
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -106,6 +110,9 @@ class SfmOptions:
     patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
     patch_reference: str = "central"  # which observation of a track the others are matched against
     refine_photometric: int = 0  # steps of photometric pose refinement through a 3DGS model (0: off)
+    photometric_rate: float = 3e-3  # its pose rates (radians, fraction of the extent, per step)
+    photometric_silhouette: float | None = None  # its silhouettes' weight (None: the trainer's own)
+    photometric_rounds: int = 1  # its rounds, each a new model from the last round's poses
     extra: dict = field(default_factory=dict)
 
     def check(self) -> None:
@@ -138,6 +145,14 @@ class SfmOptions:
         if not 0 <= self.refine_photometric <= 1_000_000:
             raise SatSplatError(f"--refine-photometric must be 0 (off) or a number of steps, got "
                                 f"{self.refine_photometric}")
+        if not (math.isfinite(self.photometric_rate) and 0 < self.photometric_rate <= 0.1):
+            raise SatSplatError(f"--photometric-rate must be above 0 and at most 0.1, got {self.photometric_rate}")
+        if self.photometric_silhouette is not None and not (math.isfinite(self.photometric_silhouette)
+                                                            and 0 <= self.photometric_silhouette <= 100):
+            raise SatSplatError(f"--photometric-silhouette must be between 0 and 100, got "
+                                f"{self.photometric_silhouette}")
+        if not 1 <= self.photometric_rounds <= 20:
+            raise SatSplatError(f"--photometric-rounds must be between 1 and 20, got {self.photometric_rounds}")
         if self.mapper == "orbit" and self.refine_intrinsics:
             raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
                                 "incremental or global")
@@ -502,12 +517,15 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
                                                  "rotation_max_deg")}
         except SatSplatError:
             before = None
-    popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads)
+    popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads,
+                                rate=opts.photometric_rate, silhouette=opts.photometric_silhouette,
+                                rounds=opts.photometric_rounds)
     res = refine_poses(result.poses, options=popts)
     poses = result.poses
     write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
     write_transforms_json(out / "transforms.json", res.cameras)
-    info = {"iterations": popts.iterations, "warmup": popts.warmup, "seconds": round(res.seconds, 1),
+    info = {"iterations": popts.iterations, "warmup": popts.warmup, "rounds": popts.rounds, "rate": popts.rotation_lr,
+            "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
             "gaussians": res.log["gaussians"],
             "correction_deg_median": res.log["correction_deg_median"],
             "correction_deg_max": res.log["correction_deg_max"],
@@ -595,6 +613,10 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: s
     d["refine_intrinsics"] = refine
     d["mapper_used"] = mapper
     d["refine_photometric"] = opts.refine_photometric
+    if opts.refine_photometric:
+        d["photometric_rate"] = opts.photometric_rate
+        d["photometric_silhouette"] = opts.photometric_silhouette
+        d["photometric_rounds"] = opts.photometric_rounds
     return d
 
 

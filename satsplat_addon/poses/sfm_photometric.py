@@ -24,7 +24,19 @@ Choices:
   yet resemble the images), then rates decaying log-linearly by ``lr_final_mult`` to the end;
 - the gauge (a common rigid motion of all cameras and the model changes no image) is fixed by
   removing the mean correction after every pose step, so the model's frame stays the input's;
-- all images train (no held-out split): every pose must be seen.
+- all images train (no held-out split): every pose must be seen;
+- ``silhouette_weight`` (opt-in) sets the trainer's void term (alpha over black space, 0.1 by
+  default) and its cover term (``1 - alpha`` inside the silhouette, off by default) together. On
+  the dark side of a satellite the colour loss is almost blind (surfaces of 1-2 of 255 look like
+  space to it), but the outline against empty space is sharp in every view, and an outline is made
+  by the parts seen edge-on, so it ties each view to views a quarter-orbit away: the long-range
+  constraint that a bend along the orbit violates;
+- ``rounds``: the whole refinement again from the refined poses, with a new model. A model fitted
+  to bent poses has absorbed part of the bend into its shape; one built afresh from better poses
+  has absorbed less, so the next round can take more of it out;
+- the rates bound how far a camera can travel: it is rendered once per pass over the images, so
+  it gets only about (iterations - warmup) / views Adam steps, each of about the rate (3e-3: about
+  a degree and a half in all). A bent orbit needs more (1e-2); a nearly right one is jostled by it.
 
 Inputs and outputs are plain data (a :class:`PoseSet` with its images; cameras back); errors on
 bad input raise :class:`SatSplatError`. Nothing here writes files (:mod:`.sfm` writes the result).
@@ -50,7 +62,9 @@ class PhotometricOptions:
     warmup: int = 1000  # of them Gaussian-only, before the poses move
     rotation_lr: float = 3e-3  # Adam rate of the axis-angle corrections (radians per step)
     translation_lr: float = 3e-3  # Adam rate of the translations (fraction of the scene extent per step)
+    silhouette_weight: float | None = None  # the trainer's void and cover alpha weights (None: its own, 0.1 and 0)
     lr_final_mult: float = 0.1  # the pose rates decay log-linearly to this fraction at the last step
+    rounds: int = 1  # times the whole refinement runs, each time a new model from the last poses
     remove_mean: bool = True  # fix the gauge by removing the mean correction after each pose step
     seed: int = 0
     threads: int = 2
@@ -60,6 +74,8 @@ class PhotometricOptions:
     def check(self) -> None:
         if self.iterations < 1:
             raise SatSplatError(f"photometric refinement needs at least 1 iteration, got {self.iterations}")
+        if not 1 <= self.rounds <= 100:
+            raise SatSplatError(f"photometric refinement runs 1 to 100 rounds, got {self.rounds}")
         if not 0 <= self.warmup < self.iterations:
             raise SatSplatError(f"the photometric warm-up ({self.warmup} steps) must be shorter than the refinement "
                                 f"({self.iterations} steps)")
@@ -67,23 +83,32 @@ class PhotometricOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
+        if self.silhouette_weight is not None and not (math.isfinite(self.silhouette_weight)
+                                                       and self.silhouette_weight >= 0):
+            raise SatSplatError(f"photometric silhouette_weight must be 0 or more, got {self.silhouette_weight}")
 
     def train_config(self):
         from ..train import TrainConfig
 
         base = dict(iterations=self.iterations, seed=self.seed, threads=self.threads, device=self.device,
                     test_every=0, eval_every=0, checkpoint_every=0)
+        if self.silhouette_weight is not None:
+            base.update(void_alpha_weight=self.silhouette_weight, cover_alpha_weight=self.silhouette_weight)
         unknown = sorted(set(self.train) & {"iterations", "test_every"})
         if unknown:
             raise SatSplatError(f"photometric refinement sets {', '.join(unknown)} itself")
-        return TrainConfig.from_json({}, **base, **self.train)
+        return TrainConfig.from_json({}, **{**base, **self.train})
 
 
-def photometric_options(iterations: int, seed: int = 0, threads: int = -1) -> PhotometricOptions:
-    """The defaults for ``iterations`` steps (``satsplat sfm --refine-photometric``): the first
-    third Gaussian-only; ``threads`` -1: torch's default."""
+def photometric_options(iterations: int, seed: int = 0, threads: int = -1, rate: float = 3e-3,
+                        silhouette: float | None = None, rounds: int = 1) -> PhotometricOptions:
+    """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
+    Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
+    silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
+    (``--photometric-rounds``); ``threads`` -1: torch's default."""
     return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
-                              threads=0 if threads is None or threads < 0 else int(threads))
+                              rotation_lr=float(rate), translation_lr=float(rate), silhouette_weight=silhouette,
+                              rounds=int(rounds), threads=0 if threads is None or threads < 0 else int(threads))
 
 
 @dataclass
@@ -193,17 +218,38 @@ def _cameras(trainer, poses: PoseSet, data) -> tuple:
     return tuple(corrected_camera(c, w, b, centre, extent) for c, w, b in zip(poses.cameras, W, B))
 
 
+def _round(poses: PoseSet, image_dir, opts: PhotometricOptions, cfg, device, step0: int, total: int,
+           progress, monitor, monitor_every: int):
+    """One round: a model trained from scratch on ``poses`` while the corrections move them."""
+    from ..train.data import load_scene_data
+
+    data = load_scene_data(poses, image_dir, 0, cfg.void_threshold, cfg.void_erode, device, cfg.resolution_scale)
+    trainer = _make_trainer(data, cfg, device, opts)
+    losses = []
+    for it in range(1, opts.iterations + 1):
+        trainer.posing = it > opts.warmup
+        info = trainer.train_step()
+        trainer.pose_step(it)
+        if it % 100 == 0 or it == opts.iterations:
+            losses.append([step0 + it, round(info["loss"], 6), round(info["psnr"], 3), info["n"]])
+        if monitor is not None and trainer.posing and it % monitor_every == 0:
+            monitor(step0 + it, _cameras(trainer, poses, data))
+        if progress is not None and progress(step0 + it, total) is False:
+            raise Cancelled(f"photometric refinement cancelled at step {step0 + it} of {total}")
+    return _cameras(trainer, poses, data), losses, len(trainer.tr), data
+
+
 def refine_poses(poses: PoseSet, image_dir=None, options: PhotometricOptions | None = None, *,
                  progress: ProgressCallback | None = None, monitor=None, monitor_every: int = 250
                  ) -> PhotometricResult:
     """Refine the poses of ``poses`` (with its images: ``poses.image_dir`` or ``image_dir``) through
-    a 3DGS model trained on them (module docstring). ``progress(done, total)`` returning False
-    cancels (:class:`Cancelled`); ``monitor(step, cameras)`` is called with the corrected cameras
-    every ``monitor_every`` steps once the poses move (for diagnostics)."""
+    a 3DGS model trained on them (module docstring), ``options.rounds`` times, each round a new model
+    from the last round's poses. ``progress(done, total)`` returning False cancels
+    (:class:`Cancelled`); ``monitor(step, cameras)`` is called with the corrected cameras every
+    ``monitor_every`` steps once the poses move (for diagnostics; steps count on across rounds)."""
     import torch
 
     from ..torch_env import torch_device
-    from ..train.data import load_scene_data
 
     opts = options if options is not None else PhotometricOptions()
     opts.check()
@@ -218,30 +264,24 @@ def refine_poses(poses: PoseSet, image_dir=None, options: PhotometricOptions | N
     if cfg.threads and device.type == "cpu":
         torch.set_num_threads(cfg.threads)
     t0 = time.perf_counter()
+    total = opts.rounds * opts.iterations
+    current, losses, rounds = poses, [], []
     try:
-        data = load_scene_data(poses, image_dir, 0, cfg.void_threshold, cfg.void_erode, device,
-                               cfg.resolution_scale)
-        trainer = _make_trainer(data, cfg, device, opts)
-        losses = []
-        for it in range(1, opts.iterations + 1):
-            trainer.posing = it > opts.warmup
-            info = trainer.train_step()
-            trainer.pose_step(it)
-            if it % 100 == 0 or it == opts.iterations:
-                losses.append([it, round(info["loss"], 6), round(info["psnr"], 3), info["n"]])
-            if monitor is not None and trainer.posing and it % monitor_every == 0:
-                monitor(it, _cameras(trainer, poses, data))
-            if progress is not None and progress(it, opts.iterations) is False:
-                raise Cancelled(f"photometric refinement cancelled at step {it} of {opts.iterations}")
-        cams = _cameras(trainer, poses, data)
-        W = np.array([w.detach().cpu().double().numpy() for w in trainer.w])
+        for r in range(opts.rounds):
+            cams, round_losses, n, data = _round(current, image_dir, opts, cfg, device, r * opts.iterations, total,
+                                                 progress, monitor, monitor_every)
+            losses += round_losses
+            rounds.append({"round": r + 1, "gaussians": n, "elapsed_s": round(time.perf_counter() - t0, 1)})
+            current = PoseSet(cams, poses.source, current.image_dir, poses.points_xyz, poses.points_rgb)
     finally:
         torch.set_num_threads(threads_before)
+    cams = current.cameras
     centre, extent = np.asarray(data.centre, np.float64), float(data.extent)
-    rot = np.degrees(np.linalg.norm(W, axis=1))
+    cos = [(np.trace(a.R @ c.R.T) - 1.0) / 2.0 for a, c in zip(cams, poses.cameras)]
+    rot = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))  # each camera's rotation from its input pose
     shift = np.array([np.linalg.norm(a.center - c.center) for a, c in zip(cams, poses.cameras)])
     log = {"options": {k: v for k, v in asdict(opts).items()}, "train": cfg.to_json(), "losses": losses,
-           "gaussians": len(trainer.tr), "extent": extent, "centre": centre.tolist(),
+           "rounds": rounds, "gaussians": n, "extent": extent, "centre": centre.tolist(),
            "correction_deg_median": float(np.median(rot)), "correction_deg_max": float(rot.max()),
            "shift_median": float(np.median(shift)), "shift_max": float(shift.max())}
-    return PhotometricResult(cams, rot, shift, time.perf_counter() - t0, log)
+    return PhotometricResult(tuple(cams), rot, shift, time.perf_counter() - t0, log)

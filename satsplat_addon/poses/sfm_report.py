@@ -41,6 +41,11 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.nda
     return s, R, mu_d - s * R @ mu_s
 
 
+# a loop closed on fewer Sim3 inlier tracks than this is weak: the two measured orbits below it were
+# bent by 2-3 % (design 777: 77, Sentinel-6: 14), the two above it were not (445, 473)
+WEAK_LOOP_INLIERS = 100
+
+
 @dataclass
 class TruthErrors:
     compared: int
@@ -129,9 +134,20 @@ class SfmReport:
         if predicted:
             lines[0] += (f"; {len(predicted)} frames placed by constant motion where PnP failed "
                          f"({', '.join(map(str, predicted))}: the least certain poses)")
+        weak = closure and closure.get("closed") and closure.get("inliers", WEAK_LOOP_INLIERS) < WEAK_LOOP_INLIERS
+        if (weak or predicted) and not self.photometric:
+            why = (f"the loop closed on only {closure['inliers']} inlier tracks" if weak
+                   else "some frames were placed by constant motion")
+            lines.append(f"note: {why}, so the orbit may be bent by a few % of its size; "
+                         "--refine-photometric 3000 --photometric-rate 1e-2 --photometric-silhouette 1 "
+                         "--photometric-rounds 2 reduces such a bend (about 11 min on a CPU; docs/sfm.md)")
         ph = self.photometric
         if ph:
-            lines.append(f"photometric pose refinement: {ph['iterations']} steps through a 3DGS model "
+            how = f" x {ph['rounds']} rounds" if ph.get("rounds", 1) > 1 else ""
+            how += f" at rate {ph['rate']:g}" if ph.get("rate") is not None else ""
+            if ph.get("silhouette_weight") is not None:
+                how += f", silhouette weight {ph['silhouette_weight']:g}"
+            lines.append(f"photometric pose refinement: {ph['iterations']} steps{how} through a 3DGS model "
                          f"({ph['gaussians']} Gaussians), {ph['seconds']:.0f} s; corrections median "
                          f"{ph['correction_deg_median']:.2f} deg / max {ph['correction_deg_max']:.2f} deg")
             b = ph.get("errors_before")

@@ -107,6 +107,10 @@ class TrainConfig:
                                          "its alpha channel, or with the void mask when the images have none "
                                          "(then biased at anti-aliased edges: the void penalty is the default)")
     void_alpha_weight: float = _k(0.1, "weight of the mean rendered alpha over void pixels (black space)")
+    cover_alpha_weight: float = _k(0.0, "weight of the mean (1 - rendered alpha) over the pixels whose 3x3 "
+                                        "neighbourhood is all inside the satellite's silhouette (above "
+                                        "void_threshold, or alpha > 0.5): surfaces too dark for the colour loss "
+                                        "stay opaque (0: off)")
     void_threshold: float = _k(0.5 / 255, "a pixel is void when every channel is <= this (images without alpha)")
     void_erode: int = _k(1, "shrink the void mask by N pixels (keeps the penalty off anti-aliased edges)")
     bound_scale: float = _k(2.0, "prune Gaussians farther from the scene centre than this x the scene radius "
@@ -122,7 +126,8 @@ class TrainConfig:
         self.background = tuple(float(v) for v in self.background)
         for name in ("position_lr_init", "position_lr_final", "position_lr_delay_mult", "feature_lr", "opacity_lr",
                      "scaling_lr", "rotation_lr", "adam_eps", "densify_grad_threshold", "percent_dense",
-                     "min_opacity", "max_screen_size", "max_world_size", "void_alpha_weight", "void_threshold",
+                     "min_opacity", "max_screen_size", "max_world_size", "void_alpha_weight", "cover_alpha_weight",
+                     "void_threshold",
                      "bound_scale", "position_lr_delay_steps", "densify_from", "densify_until"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} must be >= 0 (got {getattr(self, name)})")

@@ -107,6 +107,20 @@ def void_mask(rgb: np.ndarray, alpha: np.ndarray | None, threshold: float, erode
     return void
 
 
+def cover_mask(rgb: torch.Tensor, alpha: torch.Tensor | None, threshold: float) -> torch.Tensor:
+    """(H, W) bool: the pixels at least one pixel inside the satellite's silhouette, the ones the
+    trainer's ``cover_alpha_weight`` term keeps opaque. The silhouette is the ground-truth alpha
+    above 0.5 when the image has one, else the pixels with a channel above ``threshold`` (the
+    complement of the void before :func:`void_mask` shrinks it); a pixel is kept when its 3x3
+    neighbourhood is all inside (the anti-aliased edge is left out; outside the image counts as
+    outside, and a lone bright pixel of sensor noise is never kept)."""
+    inside = (alpha > 0.5) if alpha is not None else (rgb > threshold).any(dim=-1)
+    outside = (~inside).float()[None, None]
+    near = torch.nn.functional.max_pool2d(torch.nn.functional.pad(outside, (1, 1, 1, 1), value=1.0), 3,
+                                          stride=1)[0, 0] > 0.5
+    return inside & ~near
+
+
 def scene_bound(poses: PoseSet, cameras) -> tuple[np.ndarray, float]:
     """(centre, radius) of the object: from the 3D points (median centre, 99th-percentile radius)
     when there are any, else the sphere around the cameras' attention centre that every camera sees."""

@@ -3,9 +3,11 @@
 One step (1-based ``it``, as INRIA): set the position lr, raise the SH degree every
 ``sh_increase_every``, take the next training view of a shuffled pass, render it (at
 ``coarse_scale`` during the first ``coarse_iterations``), loss ``(1 - w) L1 + w D-SSIM`` plus
-``void_alpha_weight x`` the mean alpha over void pixels, backward, accumulate view-space
-gradients (until ``densify_until``), Adam step. Density control for step ``it`` (densify and
-prune every ``densify_every`` after ``densify_from``, reset opacities every
+``void_alpha_weight x`` the mean alpha over void pixels (and, when ``cover_alpha_weight`` > 0,
+that weight x the mean ``1 - alpha`` over the pixels well inside the silhouette,
+:func:`.data.cover_mask`, so that surfaces too dark for the colour loss stay opaque), backward,
+accumulate view-space gradients (until ``densify_until``), Adam step. Density control for step
+``it`` (densify and prune every ``densify_every`` after ``densify_from``, reset opacities every
 ``opacity_reset_every``) runs at the start of step ``it + 1``, so evaluations see the optimised
 model rather than one just reset. Choice: the Adam step comes before density control (INRIA
 densifies first, which drops that step's update of every Gaussian).
@@ -39,7 +41,7 @@ from ..render import render
 from ..torch_env import torch_device
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig
-from .data import SceneData, View, load_scene_data
+from .data import SceneData, View, cover_mask, load_scene_data
 from .densify import DensifyStats, densify_and_prune, reset_opacity
 from .quality import ImageQuality, LpipsStatus, evaluate, lpips_status
 from .init import initial_gaussians
@@ -86,6 +88,7 @@ class Trainer:
         self.wall_s = 0.0
         self.ema_loss = None
         self.ema_psnr = None
+        self._covers: dict = {}
         self.log = {"evaluations": [], "densify": [], "init": how, "extent": data.extent,
                     "bound": {"centre": np.asarray(data.centre).tolist(), "radius": data.radius}}
 
@@ -103,6 +106,12 @@ class Trainer:
             return view.image
         cover = view.alpha if view.alpha is not None else (~view.void).to(view.image.dtype)
         return view.image + (1.0 - cover).unsqueeze(-1) * bg
+
+    def _cover(self, view: View) -> torch.Tensor:
+        key = (view.index, view.image.shape[0])
+        if key not in self._covers:
+            self._covers[key] = cover_mask(view.image, view.alpha, self.cfg.void_threshold)
+        return self._covers[key]
 
     def density_control(self, done: int) -> None:
         """INRIA's density control after step ``done`` (run at the start of the next step, so an
@@ -146,6 +155,10 @@ class Trainer:
         loss = photometric_loss(out.rgb, target, cfg.lambda_dssim)
         if cfg.void_alpha_weight > 0 and bool(view.void.any()):
             loss = loss + cfg.void_alpha_weight * out.alpha[view.void].mean()
+        if cfg.cover_alpha_weight > 0:
+            cover = self._cover(view)
+            if bool(cover.any()):
+                loss = loss + cfg.cover_alpha_weight * (1.0 - out.alpha[cover]).mean()
         if not torch.isfinite(loss):
             raise SatSplatError(f"the loss became {float(loss)} at step {it} (lower the learning rates?)")
         loss.backward()
