@@ -121,6 +121,11 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(th) * Kx + (1.0 - np.cos(th)) * Kx @ Kx
 
 
+def rotation_angle_deg(A: np.ndarray, B: np.ndarray) -> float:
+    """The angle in degrees of the rotation taking ``B`` to ``A`` (3x3 rotation matrices)."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(A @ B.T) - 1.0) / 2.0, -1.0, 1.0))))
+
+
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) of rotation matrices (..., 3, 3) (angles below pi)."""
     from scipy.spatial.transform import Rotation

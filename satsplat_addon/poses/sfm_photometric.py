@@ -52,7 +52,7 @@ import numpy as np
 
 from ..errors import SatSplatError
 from ..io.progress import Cancelled, ProgressCallback
-from .sfm_geometry import so3_exp
+from .sfm_geometry import rotation_angle_deg, so3_exp
 from .types import PoseSet
 
 
@@ -277,8 +277,7 @@ def refine_poses(poses: PoseSet, image_dir=None, options: PhotometricOptions | N
         torch.set_num_threads(threads_before)
     cams = current.cameras
     centre, extent = np.asarray(data.centre, np.float64), float(data.extent)
-    cos = [(np.trace(a.R @ c.R.T) - 1.0) / 2.0 for a, c in zip(cams, poses.cameras)]
-    rot = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))  # each camera's rotation from its input pose
+    rot = np.array([rotation_angle_deg(a.R, c.R) for a, c in zip(cams, poses.cameras)])  # from its input pose
     shift = np.array([np.linalg.norm(a.center - c.center) for a, c in zip(cams, poses.cameras)])
     log = {"options": {k: v for k, v in asdict(opts).items()}, "train": cfg.to_json(), "losses": losses,
            "rounds": rounds, "gaussians": n, "extent": extent, "centre": centre.tolist(),

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import SatSplatError
 from ..io.atomic import write_text
+from .sfm_geometry import rotation_angle_deg
 from .types import PoseSet
 
 REPORT_NAME = "sfm_report.json"
@@ -68,12 +69,8 @@ def compare_to_truth(got: PoseSet, truth: PoseSet) -> TruthErrors:
     dst = np.array([ref[c.name].center for c in cams])
     s, R, t = umeyama(src, dst)
     centre = np.linalg.norm(s * src @ R.T + t - dst, axis=1) / spread * 100.0
-    rot = []
-    for c in cams:
-        # world_est = (R^T (x_true - t)) / s  ->  camera rotation in the true frame: R_est R^T
-        d = ref[c.name].R @ (c.R @ R.T).T
-        rot.append(np.degrees(np.arccos(np.clip((np.trace(d) - 1.0) / 2.0, -1.0, 1.0))))
-    rot = np.array(rot)
+    # world_est = (R^T (x_true - t)) / s  ->  camera rotation in the true frame: R_est R^T
+    rot = np.array([rotation_angle_deg(ref[c.name].R, c.R @ R.T) for c in cams])
     return TruthErrors(len(cams), float(np.median(centre)), float(centre.max()), float(np.median(rot)),
                        float(rot.max()), spread,
                        {c.name: [round(float(e), 4), round(float(r), 4)] for c, e, r in zip(cams, centre, rot)})
