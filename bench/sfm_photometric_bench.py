@@ -1,9 +1,11 @@
 """Photometric pose refinement (``poses.sfm_photometric``) of SfM outputs, against the true poses.
 
     python bench/sfm_photometric_bench.py --sfm SFM_OUT --truth SCENE [--iterations 3000] [--warmup 1000]
-        [--rotation-lr 3e-3] [--translation-lr 3e-3] [--silhouette-weight 1] [--rounds 1] [--train key=value ...]
+        [--rotation-lr 1e-2] [--translation-lr 1e-2] [--rate-ramp 0.25] [--silhouette-weight 1|none] [--rounds 1]
+        [--train key=value ...]
         [--out REFINED] [--json FILE]
 
+The defaults are ``PhotometricOptions``' (those of ``satsplat sfm --refine-photometric``).
 ``SFM_OUT`` is a ``satsplat sfm`` output (``sparse/0`` and ``images/``), ``SCENE`` a scene with true
 poses (e.g. assets/default_scene). Prints the centre (% of the true centres' spread) and rotation
 errors after a similarity alignment before and after, and the wall time; ``--out`` writes the
@@ -52,8 +54,11 @@ def main(argv=None) -> int:
     ap.add_argument("--rotation-lr", type=float, default=d.rotation_lr)
     ap.add_argument("--translation-lr", type=float, default=d.translation_lr)
     ap.add_argument("--lr-final-mult", type=float, default=d.lr_final_mult)
-    ap.add_argument("--silhouette-weight", type=float, default=d.silhouette_weight,
-                    help="the trainer's void and cover alpha weights during the refinement (default: its own)")
+    ap.add_argument("--rate-ramp", type=float, default=d.rate_ramp,
+                    help="the pose rates rise from 0 over this fraction of the pose steps")
+    ap.add_argument("--silhouette-weight", type=lambda v: None if v.lower() == "none" else float(v),
+                    default=d.silhouette_weight,
+                    help="the trainer's void and cover alpha weights during the refinement (none: its own, 0.1 and 0)")
     ap.add_argument("--rounds", type=int, default=d.rounds, help="rounds, each a new model from the last poses")
     ap.add_argument("--keep-mean", action="store_true", help="do not remove the mean correction (gauge free)")
     ap.add_argument("--train", nargs="*", default=[], help="TrainConfig overrides key=value")
@@ -69,7 +74,7 @@ def main(argv=None) -> int:
     print(f"before: {line(before)}", flush=True)
     train = dict(kv.split("=", 1) for kv in a.train)
     opts = PhotometricOptions(iterations=a.iterations, warmup=a.warmup, rotation_lr=a.rotation_lr,
-                              translation_lr=a.translation_lr, lr_final_mult=a.lr_final_mult,
+                              translation_lr=a.translation_lr, lr_final_mult=a.lr_final_mult, rate_ramp=a.rate_ramp,
                               silhouette_weight=a.silhouette_weight, rounds=a.rounds,
                               remove_mean=not a.keep_mean, seed=a.seed, threads=a.threads,
                               train={k: _value(v) for k, v in train.items()})

@@ -65,11 +65,11 @@ def test_poses_from_images_photometric_steps_reach_the_core_and_need_torch(addon
         bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"),
                                    refine_photometric=3000)
     assert [o.refine_photometric for o in seen] == [3000]
-    assert (seen[0].photometric_rate, seen[0].photometric_silhouette, seen[0].photometric_rounds) == (3e-3, None, 1)
+    assert (seen[0].photometric_rate, seen[0].photometric_silhouette, seen[0].photometric_rounds) == (1e-2, 1.0, 1)
     with pytest.raises(RuntimeError, match="stopped after the options"):
         bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"),
                                    refine_photometric=3000, photometric_bent=True)
-    # the CLI's --photometric-rate 1e-2 --photometric-silhouette 1 --photometric-rounds 2
+    # the CLI's --photometric-rounds 2
     assert (seen[1].photometric_rate, seen[1].photometric_silhouette, seen[1].photometric_rounds) == (1e-2, 1.0, 2)
     del seen[1]
     # without torch it says so before anything runs, and how to go on without it

@@ -16,7 +16,7 @@ from satsplat_addon.cli import main as cli_main
 from satsplat_addon.errors import SatSplatError
 from satsplat_addon.poses import load_poses
 from satsplat_addon.poses.sfm_photometric import (PhotometricOptions, corrected_camera, moved_gaussians,
-                                                  refine_poses)
+                                                  pose_rate_multiplier, refine_poses)
 from satsplat_addon.poses.sfm_report import SfmReport
 from satsplat_addon.poses.types import PoseSet
 from satsplat_addon.render import render
@@ -81,11 +81,14 @@ def _perturbed(truth: PoseSet, deg: float, pct: float, seed: int = 1) -> PoseSet
 @pytest.mark.slow
 def test_refinement_brings_perturbed_poses_back_towards_the_truth(scene):
     """32 views at 48x36 perturbed by 1 deg / 2 % (1.2 deg, 1.5 % after the alignment); measured
-    after 1,000 steps: 0.67 deg, 1.0 % (about 40 s on 2 shared cores, minutes under load)."""
+    after 1,000 steps with the default rates and ramp: 0.65 deg, 1.1 % (about 40 s on 2 shared
+    cores, minutes under load). The scene is a cloud of 400 small Gaussians, not a solid body, so
+    its "silhouette" is speckle and the silhouette terms are left at the trainer's own (with them:
+    2.3 deg, 3.7 %)."""
     truth = load_poses(scene)
     start = _perturbed(truth, deg=1.0, pct=2.0)
     c0, r0 = _errors(start.cameras, truth.cameras)
-    opts = PhotometricOptions(iterations=1000, warmup=200, rotation_lr=4e-3, translation_lr=4e-3, threads=2,
+    opts = PhotometricOptions(iterations=1000, warmup=200, silhouette_weight=None, threads=2,
                               train=dict(densify_from=100, densify_until=400, densify_every=100,
                                          opacity_reset_every=0, sh_degree=0, feature_lr=0.01, opacity_lr=0.05))
     res = refine_poses(start, options=opts)
@@ -121,6 +124,32 @@ def test_two_rounds_are_one_round_then_another_from_its_poses(scene):
         PhotometricOptions(rounds=0).check()
 
 
+def test_the_pose_rates_ramp_up_from_zero_then_decay_log_linearly():
+    """The schedule against the formula written out: 1000 steps, 200 warm-up, ramp over the first
+    quarter of the 800 pose steps, decay to a tenth."""
+    opts = PhotometricOptions(iterations=1000, warmup=200, rate_ramp=0.25, lr_final_mult=0.1)
+    for step, want in [(200, 0.0), (300, 0.1 ** 0.125 * 0.5), (400, 0.1 ** 0.25), (600, 0.1 ** 0.5),
+                       (1000, 0.1), (100, 0.0)]:
+        assert pose_rate_multiplier(step, opts) == pytest.approx(want, rel=1e-12, abs=1e-15), step
+    flat = replace(opts, rate_ramp=0.0)
+    assert pose_rate_multiplier(201, flat) == pytest.approx(0.1 ** (1 / 800), rel=1e-12)
+    with pytest.raises(SatSplatError, match="rate_ramp"):
+        replace(opts, rate_ramp=1.5).check()
+
+
+def test_a_cameras_first_pose_step_is_the_scheduled_rate(scene):
+    """Adam's first step is the rate in every coordinate whatever the gradient's size (the reason
+    for the ramp): each camera moved once, by sqrt(3) x rate x the multiplier of its step."""
+    truth = load_poses(scene)
+    opts = PhotometricOptions(iterations=18, warmup=8, rotation_lr=1e-2, translation_lr=1e-2, rate_ramp=0.5,
+                              remove_mean=False, threads=1, train=dict(sh_degree=0))
+    res = refine_poses(_perturbed(truth, deg=1.0, pct=2.0), options=opts)
+    moved = np.sort(res.rotation_deg[res.rotation_deg > 1e-4])  # the rest: rounding only
+    want = np.sort([np.degrees(np.sqrt(3) * 1e-2 * pose_rate_multiplier(s, opts)) for s in range(9, 19)])
+    assert len(moved) == 10  # one camera per pose step (32 views, 10 steps)
+    assert moved == pytest.approx(want, rel=1e-4)
+
+
 def test_bad_input_is_one_clear_error(scene, tmp_path):
     truth = load_poses(scene)
     no_images = PoseSet(truth.cameras, truth.source, tmp_path / "missing", truth.points_xyz, truth.points_rgb)
@@ -143,7 +172,9 @@ def test_the_silhouette_weight_sets_both_alpha_terms_of_the_trainer():
                              train={"cover_alpha_weight": 0.0}).train_config()
     assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (1.0, 0.0)  # an explicit override wins
     cfg = PhotometricOptions(iterations=30, warmup=10).train_config()
-    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (0.1, 0.0)  # by default the trainer's own
+    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (1.0, 1.0)  # the default: 1
+    cfg = PhotometricOptions(iterations=30, warmup=10, silhouette_weight=None).train_config()
+    assert (cfg.void_alpha_weight, cfg.cover_alpha_weight) == (0.1, 0.0)  # None: the trainer's own
     with pytest.raises(SatSplatError, match="silhouette_weight"):
         PhotometricOptions(iterations=30, warmup=10, silhouette_weight=-1.0).check()
 
@@ -173,15 +204,17 @@ def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
 
     loop = {"closed": True, "common_tracks": 40, "inliers": 14, "scale": 1.003, "rotation_deg": 1.08}
     assert "loop closed on only 14 inlier tracks" in summary({"loop_closure": loop})
-    assert "--photometric-rate 1e-2 --photometric-silhouette 1 --photometric-rounds 2" in summary(
-        {"loop_closure": loop})
+    assert "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend" in summary({"loop_closure": loop})
     strong = dict(loop, common_tracks=716, inliers=445)
     assert "note:" not in summary({"loop_closure": strong})
     assert "placed by constant motion, so the orbit may be bent" in summary(
         {"loop_closure": strong, "predicted_registrations": [43, 44]})
     ran = {"iterations": 3000, "warmup": 1000, "seconds": 300.0, "gaussians": 40000, "correction_deg_median": 1.0,
            "correction_deg_max": 3.0}
-    assert "note:" not in summary({"loop_closure": loop}, ran)  # already refined
+    # refined in one round: a second one is suggested; in two, nothing more
+    assert "a second round (--photometric-rounds 2) takes out more" in summary({"loop_closure": loop}, ran)
+    assert "note:" not in summary({"loop_closure": loop}, dict(ran, rounds=2))
+    assert "note:" not in summary({"loop_closure": strong}, ran)
 
 
 def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_path):
@@ -224,11 +257,11 @@ def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path,
 
     base = ["sfm", "--images", str(tmp_path), "--out", str(tmp_path / "o"), "--refine-photometric", "30"]
     opts = options_from_args(build_parser().parse_args(base))
-    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (3e-3, None, 1)
-    opts = options_from_args(build_parser().parse_args(base + ["--photometric-rate", "0.01",
-                                                               "--photometric-silhouette", "1",
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (1e-2, 1.0, 1)
+    opts = options_from_args(build_parser().parse_args(base + ["--photometric-rate", "0.003",
+                                                               "--photometric-silhouette", "0.5",
                                                                "--photometric-rounds", "2"]))
-    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (0.01, 1.0, 2)
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (0.003, 0.5, 2)
     for bad in ({"photometric_rate": 0.0}, {"photometric_rate": 0.5}, {"photometric_silhouette": -1.0},
                 {"photometric_rounds": 0}):
         with pytest.raises(SatSplatError, match="--photometric-"):

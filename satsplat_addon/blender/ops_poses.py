@@ -74,9 +74,8 @@ class SATSPLAT_OT_import_poses(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-# Photometric Steps' "Bent Orbit": satsplat sfm --photometric-rate 1e-2 --photometric-silhouette 1
-# --photometric-rounds 2 (docs/sfm.md)
-BENT_ORBIT = dict(photometric_rate=1e-2, photometric_silhouette=1.0, photometric_rounds=2)
+# Photometric Steps' "Bent Orbit": satsplat sfm --photometric-rounds 2 (docs/sfm.md)
+BENT_ORBIT = dict(photometric_rounds=2)
 
 
 def sfm_options(op):
@@ -137,10 +136,9 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                                                 "training steps (0: off; 3000 takes about 5 minutes on 2 CPU cores "
                                                 "and needs torch)")
     photometric_bent: BoolProperty(name="Bent Orbit", default=False,
-                                   description="with Photometric Steps: faster pose steps, the silhouettes "
-                                               "weighted up and two rounds (twice the time), for an orbit whose "
-                                               "loop closed weakly (the summary says so); it makes orbits that "
-                                               "were already close worse")
+                                   description="with Photometric Steps: two rounds, each with a new model "
+                                               "(twice the time), for an orbit whose loop closed weakly (the "
+                                               "summary says so)")
     allow_partial: BoolProperty(name="Accept partial", default=False,
                                 description="import the largest model even when some images stay unregistered")
 

@@ -76,12 +76,12 @@ def register(sub) -> None:
     g.add_argument("--photometric-rate", type=number(0.0, 0.1, open_lo=True), default=d.photometric_rate,
                    metavar="RATE",
                    help="--refine-photometric: the pose corrections' Adam rate per step (radians; fraction of the "
-                        "scene extent), the most a camera moves per view (default 3e-3; 1e-2 for an orbit bent by "
-                        "a weak stretch, see docs/sfm.md)")
+                        "scene extent), the most a camera moves per view, reached after a ramp from 0 (default "
+                        "1e-2; see docs/sfm.md)")
     g.add_argument("--photometric-silhouette", type=number(0.0, 100.0), default=d.photometric_silhouette,
                    metavar="W",
                    help="--refine-photometric: weight of the silhouettes (alpha over black space and 1 - alpha "
-                        "inside the satellite; default: the trainer's own, 0.1 and 0; 1 for a bent orbit)")
+                        "inside the satellite; default 1; plain training uses 0.1 and 0)")
     g.add_argument("--photometric-rounds", type=integer(1, 20, "rounds"), default=d.photometric_rounds,
                    metavar="N", help="--refine-photometric: run it N times, each with a new model from the last "
                                      "poses (default 1; 2 for a bent orbit: each round takes minutes)")

@@ -38,9 +38,8 @@ Choices, each measured on the default scene (docs/sfm.md):
 - ``refine_photometric`` (opt-in, 0 by default): that many steps of photometric pose refinement
   through a 3DGS model of the images (:mod:`.sfm_photometric`) after the mapping; the refined poses
   replace the model's, the report says it ran and, with the truth, the errors before it;
-  ``photometric_rate`` (3e-3), ``photometric_silhouette`` (None: the trainer's own) and
-  ``photometric_rounds`` (1) tune it for an orbit bent by a weak stretch (1e-2, 1 and 2: see
-  docs/sfm.md).
+  ``photometric_rate`` (1e-2), ``photometric_silhouette`` (1; None: the trainer's own) and
+  ``photometric_rounds`` (1; 2 for an orbit bent by a weak stretch, see docs/sfm.md) tune it.
 """
 
 from __future__ import annotations
@@ -110,8 +109,8 @@ class SfmOptions:
     patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
     patch_reference: str = "central"  # which observation of a track the others are matched against
     refine_photometric: int = 0  # steps of photometric pose refinement through a 3DGS model (0: off)
-    photometric_rate: float = 3e-3  # its pose rates (radians, fraction of the extent, per step)
-    photometric_silhouette: float | None = None  # its silhouettes' weight (None: the trainer's own)
+    photometric_rate: float = 1e-2  # its pose rates (radians, fraction of the extent, per step)
+    photometric_silhouette: float | None = 1.0  # its silhouettes' weight (None: the trainer's own)
     photometric_rounds: int = 1  # its rounds, each a new model from the last round's poses
     extra: dict = field(default_factory=dict)
 
@@ -525,7 +524,7 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
     write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
     write_transforms_json(out / "transforms.json", res.cameras)
     info = {"iterations": popts.iterations, "warmup": popts.warmup, "rounds": popts.rounds, "rate": popts.rotation_lr,
-            "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
+            "rate_ramp": popts.rate_ramp, "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
             "gaussians": res.log["gaussians"],
             "correction_deg_median": res.log["correction_deg_median"],
             "correction_deg_max": res.log["correction_deg_max"],

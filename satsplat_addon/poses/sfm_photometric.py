@@ -21,12 +21,17 @@ Choices:
 - every camera has its own Adam state, stepped only when its view is rendered (a camera is seen
   once per pass over the images: a shared Adam would keep moving it by momentum in between);
 - ``warmup`` Gaussian-only steps first (the poses cannot be refined against a model that does not
-  yet resemble the images), then rates decaying log-linearly by ``lr_final_mult`` to the end;
+  yet resemble the images), then rates rising from 0 over the first ``rate_ramp`` of the pose
+  steps and decaying log-linearly by ``lr_final_mult`` to the end (:func:`pose_rate_multiplier`).
+  The ramp matters: Adam's first steps are about the rate in every coordinate, whatever the
+  gradient's size, so without it every camera jumps early in a direction a young model chose
+  (measured: Sentinel-6's first frames went from 2.4 % to 5.2 % in two visits and stayed there);
 - the gauge (a common rigid motion of all cameras and the model changes no image) is fixed by
   removing the mean correction after every pose step, so the model's frame stays the input's;
 - all images train (no held-out split): every pose must be seen;
-- ``silhouette_weight`` (opt-in) sets the trainer's void term (alpha over black space, 0.1 by
-  default) and its cover term (``1 - alpha`` inside the silhouette, off by default) together. On
+- ``silhouette_weight`` (1; None: the trainer's own) sets the trainer's void term (alpha over
+  black space, 0.1 in plain training) and its cover term (``1 - alpha`` inside the silhouette, off
+  in plain training) together. On
   the dark side of a satellite the colour loss is almost blind (surfaces of 1-2 of 255 look like
   space to it), but the outline against empty space is sharp in every view, and an outline is made
   by the parts seen edge-on, so it ties each view to views a quarter-orbit away: the long-range
@@ -36,7 +41,8 @@ Choices:
   has absorbed less, so the next round can take more of it out;
 - the rates bound how far a camera can travel: it is rendered once per pass over the images, so
   it gets only about (iterations - warmup) / views Adam steps, each of about the rate (3e-3: about
-  a degree and a half in all). A bent orbit needs more (1e-2); a nearly right one is jostled by it.
+  a degree and a half in all). A bent orbit needs more: 1e-2 (with the ramp; without it, 1e-2
+  jostles the orbits that were already close).
 
 Inputs and outputs are plain data (a :class:`PoseSet` with its images; cameras back); errors on
 bad input raise :class:`SatSplatError`. Nothing here writes files (:mod:`.sfm` writes the result).
@@ -60,10 +66,11 @@ from .types import PoseSet
 class PhotometricOptions:
     iterations: int = 3000  # trainer steps in all (one image each)
     warmup: int = 1000  # of them Gaussian-only, before the poses move
-    rotation_lr: float = 3e-3  # Adam rate of the axis-angle corrections (radians per step)
-    translation_lr: float = 3e-3  # Adam rate of the translations (fraction of the scene extent per step)
-    silhouette_weight: float | None = None  # the trainer's void and cover alpha weights (None: its own, 0.1 and 0)
+    rotation_lr: float = 1e-2  # Adam rate of the axis-angle corrections (radians per step)
+    translation_lr: float = 1e-2  # Adam rate of the translations (fraction of the scene extent per step)
+    silhouette_weight: float | None = 1.0  # the trainer's void and cover alpha weights (None: its own, 0.1 and 0)
     lr_final_mult: float = 0.1  # the pose rates decay log-linearly to this fraction at the last step
+    rate_ramp: float = 0.25  # the pose rates rise linearly from 0 over this fraction of the pose steps
     rounds: int = 1  # times the whole refinement runs, each time a new model from the last poses
     remove_mean: bool = True  # fix the gauge by removing the mean correction after each pose step
     seed: int = 0
@@ -83,6 +90,8 @@ class PhotometricOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
+        if not (math.isfinite(self.rate_ramp) and 0 <= self.rate_ramp <= 1):
+            raise SatSplatError(f"photometric rate_ramp must be a fraction from 0 to 1, got {self.rate_ramp}")
         if self.silhouette_weight is not None and not (math.isfinite(self.silhouette_weight)
                                                        and self.silhouette_weight >= 0):
             raise SatSplatError(f"photometric silhouette_weight must be 0 or more, got {self.silhouette_weight}")
@@ -100,12 +109,13 @@ class PhotometricOptions:
         return TrainConfig.from_json({}, **{**base, **self.train})
 
 
-def photometric_options(iterations: int, seed: int = 0, threads: int = -1, rate: float = 3e-3,
-                        silhouette: float | None = None, rounds: int = 1) -> PhotometricOptions:
+def photometric_options(iterations: int, seed: int = 0, threads: int = -1, rate: float = 1e-2,
+                        silhouette: float | None = 1.0, rounds: int = 1) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
-    (``--photometric-rounds``); ``threads`` -1: torch's default."""
+    (``--photometric-rounds``); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
+    torch's default."""
     return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
                               rotation_lr=float(rate), translation_lr=float(rate), silhouette_weight=silhouette,
                               rounds=int(rounds), threads=0 if threads is None or threads < 0 else int(threads))
@@ -164,6 +174,21 @@ def moved_gaussians(model, w, b, centre, extent: float):
                          log_scales=model.log_scales, quats=_quat_mul(q, model.quats))
 
 
+def pose_rate_multiplier(step: int, opts: PhotometricOptions) -> float:
+    """The fraction of the pose rates used at trainer step ``step`` (1-based; the poses move after
+    ``opts.warmup``): with ``f`` the fraction of the pose steps done, ``lr_final_mult ** f``
+    (log-linear decay), times ``f / rate_ramp`` while ``f < rate_ramp`` (the ramp from 0).
+
+    The ramp is there for Adam: its first steps are about the rate in every coordinate whatever
+    the gradient's size, so without it every camera jumps by about the rate in a direction its
+    first one or two gradients (from a young model) chose."""
+    frac = min(max((step - opts.warmup) / max(1, opts.iterations - opts.warmup), 0.0), 1.0)
+    mult = math.exp(math.log(opts.lr_final_mult) * frac)
+    if opts.rate_ramp > 0:
+        mult *= min(1.0, frac / opts.rate_ramp)
+    return mult
+
+
 def _make_trainer(data, cfg, device, opts: PhotometricOptions):
     import torch
 
@@ -195,8 +220,7 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
         def pose_step(self, it: int) -> None:
             if not self.posing:
                 return
-            frac = (it - opts.warmup) / max(1, opts.iterations - opts.warmup)
-            mult = math.exp(math.log(opts.lr_final_mult) * min(max(frac, 0.0), 1.0))
+            mult = pose_rate_multiplier(it, opts)
             for g in self.pose_opt.param_groups:
                 g["lr"] = mult * (opts.rotation_lr if g["name"] == "w" else opts.translation_lr)
             self.pose_opt.step()

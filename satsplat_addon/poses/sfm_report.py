@@ -132,12 +132,13 @@ class SfmReport:
             lines[0] += (f"; {len(predicted)} frames placed by constant motion where PnP failed "
                          f"({', '.join(map(str, predicted))}: the least certain poses)")
         weak = closure and closure.get("closed") and closure.get("inliers", WEAK_LOOP_INLIERS) < WEAK_LOOP_INLIERS
-        if (weak or predicted) and not self.photometric:
+        if (weak or predicted) and (not self.photometric or self.photometric.get("rounds", 1) < 2):
             why = (f"the loop closed on only {closure['inliers']} inlier tracks" if weak
                    else "some frames were placed by constant motion")
-            lines.append(f"note: {why}, so the orbit may be bent by a few % of its size; "
-                         "--refine-photometric 3000 --photometric-rate 1e-2 --photometric-silhouette 1 "
-                         "--photometric-rounds 2 reduces such a bend (about 11 min on a CPU; docs/sfm.md)")
+            how = ("a second round (--photometric-rounds 2) takes out more of it" if self.photometric else
+                   "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend")
+            lines.append(f"note: {why}, so the orbit may be bent by a few % of its size; {how} "
+                         "(about 11 min on a CPU; docs/sfm.md)")
         ph = self.photometric
         if ph:
             how = f" x {ph['rounds']} rounds" if ph.get("rounds", 1) > 1 else ""
