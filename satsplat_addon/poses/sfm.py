@@ -55,6 +55,7 @@ import numpy as np
 from ..errors import SatSplatError
 from ..io.progress import Cancelled, ProgressCallback
 from .sfm_inputs import Intrinsics, read_pose_priors
+from .sfm_photometric import PhotometricOptions
 from .sfm_report import SfmReport, compare_to_truth, track_stats
 from .types import PoseSet
 
@@ -109,8 +110,8 @@ class SfmOptions:
     patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
     patch_reference: str = "central"  # which observation of a track the others are matched against
     refine_photometric: int = 0  # steps of photometric pose refinement through a 3DGS model (0: off)
-    photometric_rate: float = 1e-2  # its pose rates (radians, fraction of the extent, per step)
-    photometric_silhouette: float | None = 1.0  # its silhouettes' weight (None: the trainer's own)
+    photometric_rate: float = PhotometricOptions.rotation_lr  # its pose rates (radians, fraction of the extent)
+    photometric_silhouette: float | None = PhotometricOptions.silhouette_weight  # None: the trainer's own
     photometric_rounds: int = 1  # its rounds, each a new model from the last round's poses
     extra: dict = field(default_factory=dict)
 

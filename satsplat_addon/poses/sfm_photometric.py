@@ -109,8 +109,10 @@ class PhotometricOptions:
         return TrainConfig.from_json({}, **{**base, **self.train})
 
 
-def photometric_options(iterations: int, seed: int = 0, threads: int = -1, rate: float = 1e-2,
-                        silhouette: float | None = 1.0, rounds: int = 1) -> PhotometricOptions:
+def photometric_options(iterations: int, seed: int = 0, threads: int = -1,
+                        rate: float = PhotometricOptions.rotation_lr,
+                        silhouette: float | None = PhotometricOptions.silhouette_weight,
+                        rounds: int = 1) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
