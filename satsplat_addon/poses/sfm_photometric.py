@@ -112,7 +112,7 @@ class PhotometricOptions:
 def photometric_options(iterations: int, seed: int = 0, threads: int = -1,
                         rate: float = PhotometricOptions.rotation_lr,
                         silhouette: float | None = PhotometricOptions.silhouette_weight,
-                        rounds: int = 1) -> PhotometricOptions:
+                        rounds: int = PhotometricOptions.rounds) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
@@ -179,11 +179,8 @@ def moved_gaussians(model, w, b, centre, extent: float):
 def pose_rate_multiplier(step: int, opts: PhotometricOptions) -> float:
     """The fraction of the pose rates used at trainer step ``step`` (1-based; the poses move after
     ``opts.warmup``): with ``f`` the fraction of the pose steps done, ``lr_final_mult ** f``
-    (log-linear decay), times ``f / rate_ramp`` while ``f < rate_ramp`` (the ramp from 0).
-
-    The ramp is there for Adam: its first steps are about the rate in every coordinate whatever
-    the gradient's size, so without it every camera jumps by about the rate in a direction its
-    first one or two gradients (from a young model) chose."""
+    (log-linear decay), times ``f / rate_ramp`` while ``f < rate_ramp`` (the ramp from 0; why:
+    the module docstring)."""
     frac = min(max((step - opts.warmup) / max(1, opts.iterations - opts.warmup), 0.0), 1.0)
     mult = math.exp(math.log(opts.lr_final_mult) * frac)
     if opts.rate_ramp > 0:
