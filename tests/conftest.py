@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,20 @@ import pytest
 from satsplat_addon.cameras import Camera, look_at_rotation
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_configure(config):
+    """A crash must name its test. Importing pycolmap installs glog's fatal-signal handler in place
+    of pytest's faulthandler, and glog writes to the test's captured stderr, which a crash throws
+    away: the run ends with a bare "Segmentation fault". So import it now (as a test would) and
+    hand the fatal signals back to faulthandler, writing every thread's stack to the terminal."""
+    try:
+        import pycolmap  # noqa: F401
+    except ImportError:
+        return
+    faulthandler.disable()  # enable() alone keeps the old handlers when it is on already
+    faulthandler.enable(file=os.dup(sys.stderr.fileno()), all_threads=True)
 
 
 @pytest.hookimpl(hookwrapper=True)

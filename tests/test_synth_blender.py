@@ -256,13 +256,19 @@ def test_lighting_options_noise_stars_and_motion_blur(hand_renderer):
 @pytest.mark.slow
 @pytest.mark.skipif(not (SHARED / "Sentinel-6.glb").exists(), reason=f"shared test data not found at {SHARED}")
 def test_sentinel6_import_yields_mapped_classes_only(tmp_path):
+    """Through ``satsplat synth scene --cad`` in its own process, as a user builds a CAD scene (and a
+    crash inside Blender fails this test with its report, not the whole run)."""
     label_map = json.loads((SHARED / "sentinel6_labels.json").read_text())["objects"]
-    spec = SceneSpec(target=TargetSpec(cad_path=str(SHARED / "Sentinel-6.glb"),
-                                       labels_path=str(SHARED / "sentinel6_labels.json")),
-                     capture=CaptureSpec("circumnavigation", frames=4), points_per_frame=100,
-                     render=RenderSettings(width=320, height=240, samples=1, denoise=False))
-    build_scene(spec, tmp_path / "s6", make_renderer)
+    r = subprocess.run([sys.executable, "-m", "satsplat_addon", "synth", "scene", "--out", str(tmp_path / "s6"),
+                        "--cad", str(SHARED / "Sentinel-6.glb"), "--labels", str(SHARED / "sentinel6_labels.json"),
+                        "--trajectory", "circumnavigation", "--frames", "4", "--points-per-frame", "100",
+                        "--width", "320", "--height", "240", "--samples", "1", "--no-denoise"],
+                       capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
     scene = json.loads((tmp_path / "s6" / "scene.json").read_text())
+    spec = scene["spec"]
+    assert spec["capture"]["trajectory"] == "circumnavigation" and len(scene["frames"]) == 4
+    assert (spec["render"]["width"], spec["render"]["height"], spec["render"]["samples"]) == (320, 240, 1)
     assert scene["target"]["import_report"] == {"unmapped": [], "missing": []}
     for inst in scene["instances"]:
         assert inst["class"] == label_map[inst["name"]]
