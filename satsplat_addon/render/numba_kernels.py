@@ -14,7 +14,8 @@ The same rules as the torch path (:mod:`.projection`, :mod:`.sh`, :mod:`.tiles`,
   (walked entry by entry over a block's pixels at once).
 * :func:`blend_backward` (parallel over tiles): per pixel back to front from the last
   contributing entry, T rebuilt by division as INRIA's backward does; the exact gradient of the
-  forward (none through the 0.99 clamp). Gradients land per pair and are summed per Gaussian in
+  forward (none through the 0.99 clamp); walked entry by entry over a block's pixels at once,
+  like the forward. Gradients land per pair and are summed per Gaussian in
   pair order, so results do not depend on the thread schedule.
 * :func:`preprocess_backward` (parallel over Gaussians): the chain rule back to the raw
   parameters and INRIA's screen-space (viewspace) gradient.
@@ -421,7 +422,13 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
 
 @njit(parallel=True, cache=True)
 def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H, s):
-    """Per-pair gradients (P, 10): d mx, d my, d conic (3), d opacity, d features (4)."""
+    """Per-pair gradients (P, 10): d mx, d my, d conic (3), d opacity, d features (4).
+
+    Each block walks its entries once, back to front from the last any of its pixels used, as
+    :func:`blend_forward` walks them forward: the power for every pixel of the block first (a
+    loop without branches, SIMD), then each pixel still behind its own last entry goes one step
+    back. A pixel sees the same operations in the same order as a per-pixel loop, and each
+    entry's gradient is summed over the pixels in row-major order, so the result is the same bits."""
     nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     d_pair = np.zeros((pair_gauss.shape[0], 10))
@@ -430,48 +437,66 @@ def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, 
         if start == end:
             continue
         px0, py0 = (tl % nx) * s, (tl // nx) * s
-        m = end - start
-        loc = np.empty((m, GD_COLS))
-        for j in range(m):
-            loc[j] = gd[pair_gauss[start + j]]
-        d = np.zeros((m, 10))  # this block's pair gradients, summed over its pixels
-        for py in range(py0, min(py0 + s, H)):
-            for px in range(px0, min(px0 + s, W)):
-                G0, G1, G2, G3 = grad_acc[py, px, 0], grad_acc[py, px, 1], grad_acc[py, px, 2], grad_acc[py, px, 3]
-                Tf = T_final[py, px]
-                ET = Tf * grad_T[py, px]  # T_f dL/dT_f
-                T = Tf
-                S = 0.0  # sum of w_k g_k over contributing k after the current entry
-                for j in range(last[py, px] - start - 1, -1, -1):
-                    dx = loc[j, 0] - px
-                    dy = loc[j, 1] - py
-                    power = -0.5 * (loc[j, 2] * dx * dx + loc[j, 4] * dy * dy) - loc[j, 3] * dx * dy
-                    if power > 0.0 or power < loc[j, 6]:
-                        continue
-                    ex = math.exp(power)
-                    raw = loc[j, 5] * ex
-                    alpha = min(ALPHA_MAX, raw)
-                    if alpha < ALPHA_MIN:
-                        continue
-                    om = 1.0 - alpha
-                    T = T / om  # transmittance before this entry
-                    w = alpha * T
-                    gj = loc[j, 7] * G0 + loc[j, 8] * G1 + loc[j, 9] * G2 + loc[j, 10] * G3
-                    d[j, 6] += w * G0
-                    d[j, 7] += w * G1
-                    d[j, 8] += w * G2
-                    d[j, 9] += w * G3
-                    if raw <= ALPHA_MAX:
-                        d_alpha = T * gj - (S + ET) / om
-                        d_power = d_alpha * alpha
-                        d[j, 0] -= d_power * (loc[j, 2] * dx + loc[j, 3] * dy)
-                        d[j, 1] -= d_power * (loc[j, 3] * dx + loc[j, 4] * dy)
-                        d[j, 2] -= 0.5 * d_power * dx * dx
-                        d[j, 3] -= d_power * dx * dy
-                        d[j, 4] -= 0.5 * d_power * dy * dy
-                        d[j, 5] += d_alpha * ex
-                    S += w * gj
-        d_pair[start:end] = d
+        bw, bh = min(s, W - px0), min(s, H - py0)
+        n = bw * bh  # the block's pixels, row-major
+        fx, fy = np.empty(n), np.empty(n)
+        G0, G1, G2, G3 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        T, ET = np.empty(n), np.empty(n)
+        S = np.zeros(n)  # sum of w_k g_k over contributing k after the current entry
+        stop = np.empty(n, np.int64)  # one past the pixel's last contributing entry
+        power = np.empty(n)
+        walk = 0
+        for q in range(n):
+            py, px = py0 + q // bw, px0 + q % bw
+            fx[q], fy[q] = px, py
+            G0[q], G1[q], G2[q], G3[q] = grad_acc[py, px, 0], grad_acc[py, px, 1], grad_acc[py, px, 2], grad_acc[py, px, 3]
+            Tf = T_final[py, px]
+            T[q] = Tf
+            ET[q] = Tf * grad_T[py, px]  # T_f dL/dT_f
+            stop[q] = last[py, px] - start
+            walk = max(walk, stop[q])
+        for j in range(walk - 1, -1, -1):
+            g = pair_gauss[start + j]
+            mx, my, ca, cb, cc, op, cut = gd[g, 0], gd[g, 1], gd[g, 2], gd[g, 3], gd[g, 4], gd[g, 5], gd[g, 6]
+            f0, f1, f2, f3 = gd[g, 7], gd[g, 8], gd[g, 9], gd[g, 10]
+            for q in range(n):
+                dx = mx - fx[q]
+                dy = my - fy[q]
+                power[q] = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
+            d0 = d1 = d2 = d3 = d4 = d5 = d6 = d7 = d8 = d9 = 0.0
+            for q in range(n):
+                pw = power[q]
+                if j >= stop[q] or pw > 0.0 or pw < cut:
+                    continue
+                ex = math.exp(pw)
+                raw = op * ex
+                alpha = min(ALPHA_MAX, raw)
+                if alpha < ALPHA_MIN:
+                    continue
+                om = 1.0 - alpha
+                Tq = T[q] / om  # transmittance before this entry
+                T[q] = Tq
+                w = alpha * Tq
+                gj = f0 * G0[q] + f1 * G1[q] + f2 * G2[q] + f3 * G3[q]
+                d6 += w * G0[q]
+                d7 += w * G1[q]
+                d8 += w * G2[q]
+                d9 += w * G3[q]
+                if raw <= ALPHA_MAX:
+                    dx = mx - fx[q]
+                    dy = my - fy[q]
+                    d_alpha = Tq * gj - (S[q] + ET[q]) / om
+                    d_power = d_alpha * alpha
+                    d0 -= d_power * (ca * dx + cb * dy)
+                    d1 -= d_power * (cb * dx + cc * dy)
+                    d2 -= 0.5 * d_power * dx * dx
+                    d3 -= d_power * dx * dy
+                    d4 -= 0.5 * d_power * dy * dy
+                    d5 += d_alpha * ex
+                S[q] += w * gj
+            p = start + j
+            d_pair[p, 0], d_pair[p, 1], d_pair[p, 2], d_pair[p, 3], d_pair[p, 4] = d0, d1, d2, d3, d4
+            d_pair[p, 5], d_pair[p, 6], d_pair[p, 7], d_pair[p, 8], d_pair[p, 9] = d5, d6, d7, d8, d9
     return d_pair
 
 
