@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,17 +24,8 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
 from _per_pixel_backward import per_pixel_backward  # noqa: E402
+from raster_spike import _median_ms  # noqa: E402  (median ms after one warm-up call)
 from render_bench import bench_camera  # noqa: E402
-
-
-def _median_ms(fn, runs: int) -> float:
-    fn()  # warm-up: compile or load the cache
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
 
 
 def scattered_model(n: int, rng):
