@@ -220,7 +220,9 @@ def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
 def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_path):
     import shutil
 
-    from satsplat_addon.poses.sfm import SfmOptions, SfmResult, _refine_photometric
+    from satsplat_addon.io.progress import Cancelled
+    from satsplat_addon.poses.sfm import (PHOTOMETRIC_STEPS, STEPS, SfmOptions, SfmResult, _photometric_progress,
+                                          _refine_photometric, progress_steps)
 
     out = tmp_path / "out"
     shutil.copytree(scene, out)
@@ -234,7 +236,15 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     opts = SfmOptions(refine_photometric=30, threads=2, photometric_rate=5e-3, photometric_silhouette=0.5,
                       photometric_rounds=2)
     opts.check()
-    refined, info = _refine_photometric(result, out, out / "images", [c.name for c in got.cameras], opts, truth)
+    names = [c.name for c in got.cameras]
+    total = progress_steps(opts)
+    assert total == STEPS + PHOTOMETRIC_STEPS and progress_steps(SfmOptions()) == STEPS
+    seen = []
+    refined, info = _refine_photometric(result, out, out / "images", names, opts, truth,
+                                        _photometric_progress(lambda done, of: seen.append((done, of)), total))
+    # 2 rounds of 30 steps: after the mapping's 3 steps, each new percent of the 60, once
+    assert seen == [(STEPS - 1 + p, total) for p in sorted({k * PHOTOMETRIC_STEPS // 60 for k in range(1, 61)})]
+    assert seen[-1] == (total - 1, total)  # the report is the last step
     assert info["iterations"] == 30 and info["warmup"] == 10 and info["seconds"] > 0
     assert info["rate"] == 5e-3 and info["silhouette_weight"] == 0.5 and info["rounds"] == 2
     c0, r0 = _errors(got.cameras, truth.cameras)
@@ -248,6 +258,10 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     assert load_poses(out / "transforms.json").cameras[0].same_as(written.cameras[0], atol=1e-5)
     with pytest.raises(SatSplatError, match="refine-photometric"):
         SfmOptions(refine_photometric=-1).check()
+    # False from the callback (Esc in Blender) stops the refinement half way
+    stop = _photometric_progress(lambda done, of: done < STEPS - 1 + PHOTOMETRIC_STEPS // 2, total)
+    with pytest.raises(Cancelled, match="cancelled at step 30 of 60"):
+        _refine_photometric(result, out, out / "images", names, opts, truth, stop)
 
 
 def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path, capsys):

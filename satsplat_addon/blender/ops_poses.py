@@ -149,14 +149,15 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
 
     @reports_errors
     def execute(self, context):
-        from ..poses.sfm import STEPS
+        from ..poses.sfm import progress_steps
 
         if not self.image_dir:
             raise SatSplatError("choose the folder of images first")
+        opts = sfm_options(self)
         wm = context.window_manager
-        wm.progress_begin(0, STEPS)
+        wm.progress_begin(0, progress_steps(opts))  # the refinement's percent moves it too
         try:
-            res = run_sfm_poses(bpy.path.abspath(self.image_dir), bpy.path.abspath(self.out_dir), sfm_options(self),
+            res = run_sfm_poses(bpy.path.abspath(self.image_dir), bpy.path.abspath(self.out_dir), opts,
                                 self.focal, self.allow_partial, progress=lambda done, total: wm.progress_update(done))
         finally:
             wm.progress_end()

@@ -131,6 +131,7 @@ def run(args) -> int:
 
     from ..errors import SatSplatError
     from ..io.outputs import check_output_dir
+    from ..io.progress import cli_progress
 
     if args.threads == 0:
         raise SatSplatError("--threads must be -1 (all cores) or a number of threads, got 0")
@@ -140,7 +141,8 @@ def run(args) -> int:
     if truth is None and not args.no_truth:
         truth = find_truth(args.images)
     try:
-        r = run_sfm(args.images, args.out, opts, truth=truth, allow_partial=args.allow_partial)
+        r = run_sfm(args.images, args.out, opts, truth=truth, allow_partial=args.allow_partial,
+                    progress=cli_progress("sfm"))
     except SfmIncomplete as e:
         print(e.result.report.summary())
         raise

@@ -8,8 +8,8 @@ Both commands resume: finished frames that match their inputs are kept.
 from __future__ import annotations
 
 import argparse
-import sys
 
+from ..io.progress import log_lines
 from ..synth.capture import TRAJECTORIES
 from ..synth.augment import PRESETS
 from ..synth.dataset import VIEW_MODES
@@ -120,20 +120,6 @@ def add_dataset_arguments(p: argparse.ArgumentParser) -> None:
     _render_arguments(p)
 
 
-def _log_progress(desc: str):
-    """Without a terminal (a log file, nohup) tqdm stays quiet: print a line every ~2 % instead."""
-    if sys.stderr.isatty():
-        return None
-    state = {"next": 0}
-
-    def report(done: int, total: int) -> None:
-        if done >= state["next"] or done == total:
-            print(f"{desc}: {done}/{total}", file=sys.stderr, flush=True)
-            state["next"] = done + max(1, total // 50)
-
-    return report
-
-
 def _run_scene(args) -> int:
     from ..blender.synth.renderer import make_renderer
     from ..synth.scene_builder import build_scene
@@ -147,7 +133,7 @@ def _run_scene(args) -> int:
     if ds is not None:
         print(f"target: design {ds.index} of the {spec.target.family} dataset of seed {ds.seed} (design seed "
               f"{spec.target.seed}; its {ds.split} split)")
-    res = build_scene(spec, args.out, make_renderer, progress=_log_progress("synth scene"))
+    res = build_scene(spec, args.out, make_renderer, progress=log_lines("synth scene"))
     per = f"{sum(res.render_seconds) / len(res.render_seconds):.2f} s/frame" if res.render_seconds else "nothing to render"
     print(f"scene: {res.out} -- {res.frames} frames ({res.rendered} rendered, {res.reused} kept; {per}), "
           f"{res.points} points3D, boxes {res.boxes_per_class}, {res.seconds:.1f} s")
@@ -165,7 +151,7 @@ def _run_dataset(args) -> int:
                                      args.min_visible, args.min_size, args.fov, families=args.families,
                                      val_families=args.val_families, val_family_designs=args.val_family_designs,
                                      views=args.views, augment=args.augment, range_factor=args.range_factor)
-    res = build_dataset(spec, args.out, make_renderer, progress=_log_progress("synth dataset"))
+    res = build_dataset(spec, args.out, make_renderer, progress=log_lines("synth dataset"))
     print(f"dataset: {res.out} -- {res.images} images ({res.rendered} rendered, {res.reused} kept), "
           f"boxes {res.boxes_per_class}, {res.seconds:.1f} s")
     return 0

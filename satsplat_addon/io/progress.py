@@ -38,3 +38,43 @@ def track(items: Iterable[T], total: int | None = None, desc: str = "", callback
     if disable is None:
         disable = not sys.stderr.isatty()
     yield from tqdm(items, total=total or None, desc=desc, disable=disable, dynamic_ncols=True, leave=False)
+
+
+def log_lines(desc: str) -> ProgressCallback | None:
+    """Without a terminal (a log file, nohup), where tqdm stays quiet: a callback printing a line
+    ``desc: done/total`` about every 2 %; None on a terminal. The lines go to stdout, beside the
+    command's results: stderr holds only the one line of an error."""
+    if sys.stderr.isatty():
+        return None
+    state = {"next": 0}
+
+    def report(done: int, total: int) -> None:
+        if done >= state["next"] or done == total:
+            print(f"{desc}: {done}/{total}", flush=True)
+            state["next"] = done + max(1, total // 50)
+
+    return report
+
+
+def cli_progress(desc: str) -> ProgressCallback:
+    """A ``(done, total)`` callback for a command: :func:`log_lines` without a terminal, a tqdm bar
+    on stderr on one (closed when ``done`` reaches ``total``)."""
+    lines = log_lines(desc)
+    if lines is not None:
+        return lines
+    from tqdm import tqdm
+
+    state: dict = {}
+
+    def report(done: int, total: int) -> None:
+        bar = state.get("bar")
+        if bar is None:
+            bar = state["bar"] = tqdm(total=total, desc=desc, dynamic_ncols=True, leave=False)
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+        if done >= total:
+            bar.close()
+            state.pop("bar")
+
+    return report

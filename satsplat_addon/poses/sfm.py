@@ -62,7 +62,13 @@ from .types import PoseSet
 MATCHERS = ("orbit", "sequential", "exhaustive")
 FEATURES = ("flow", "corners", "tracks", "sift")
 MAPPERS = ("auto", "orbit", "incremental", "global")
-STEPS = 4
+STEPS = 4  # progress steps of the structure from motion itself
+PHOTOMETRIC_STEPS = 100  # of the photometric refinement (its percent), between the mapping and the report
+
+
+def progress_steps(options: "SfmOptions") -> int:
+    """The ``total`` that ``run_sfm`` reports its progress against with these options."""
+    return STEPS + (PHOTOMETRIC_STEPS if options.refine_photometric else 0)
 
 
 class SfmIncomplete(SatSplatError):
@@ -299,9 +305,11 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
     work.mkdir(parents=True)
     db_path = work / "database.db"
 
+    total = progress_steps(opts)
+
     def step(done):
-        if progress is not None and progress(done, STEPS) is False:
-            raise Cancelled(f"structure from motion cancelled after step {done} of {STEPS}")
+        if progress is not None and progress(done, total) is False:
+            raise Cancelled(f"structure from motion cancelled after step {done} of {total}")
 
     use_mask_dir = opts.background >= 0 and opts.features == "sift"
     grays, masks = _prepare(ims, names, opts, work / "images", work / "masks" if use_mask_dir else None)
@@ -359,7 +367,8 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
         mapping = {"mapper": mapper}
     photometric = None
     if opts.refine_photometric:
-        result, photometric = _refine_photometric(result, out, images, names, opts, truth_poses)
+        result, photometric = _refine_photometric(result, out, images, names, opts, truth_poses,
+                                                  _photometric_progress(progress, total))
     report = SfmReport(
         images=len(names), registered=result.registered, unregistered=list(result.unregistered),
         models=models, points=result.points, mean_reprojection_error_px=reproj,
@@ -375,7 +384,7 @@ def _run_sfm(images, out: Path, options: SfmOptions | None, *, truth, allow_part
     report.write(out)
     result = SfmResult(result.poses, result.registered, result.images, result.unregistered, result.points, out,
                        report)
-    step(4)
+    step(total)
     if result.unregistered and not allow_partial:
         split = (f"the orbit split into {len(models)} models ({', '.join(str(k) for k in models)} images) that share "
                  "no image and cannot be merged; " if len(models) > 1 else "")
@@ -502,9 +511,28 @@ def _orbit_outputs(model, obs, names, intr, width: int, height: int, ims):
     return cams, model.X[keep], np.clip(rgb.round(), 0, 255).astype(np.uint8)
 
 
-def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opts: SfmOptions, truth_poses):
+def _photometric_progress(progress: ProgressCallback | None, total: int) -> ProgressCallback | None:
+    """The refinement's ``(step, steps)`` as run_sfm's progress: after the mapping's 3 steps, its
+    percent (reported when it changes); False from ``progress`` stops the refinement."""
+    if progress is None:
+        return None
+    last = {"pct": -1}
+
+    def report(done: int, steps: int):
+        pct = done * PHOTOMETRIC_STEPS // max(1, steps)
+        if pct == last["pct"]:
+            return None
+        last["pct"] = pct
+        return progress(min(STEPS - 1 + pct, total - 1), total)
+
+    return report
+
+
+def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opts: SfmOptions, truth_poses,
+                        progress: ProgressCallback | None = None):
     """The registered poses refined through a 3DGS model of the images (:mod:`.sfm_photometric`),
-    written over the model's; the report's account (with the errors before, when the truth is known)."""
+    written over the model's; the report's account (with the errors before, when the truth is known).
+    ``progress(step, steps)`` follows the refinement's steps; False cancels it."""
     from .colmap_model import write_colmap_text
     from .sfm_photometric import photometric_options, refine_poses
     from .transforms_json import write_transforms_json
@@ -520,7 +548,7 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
     popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads,
                                 rate=opts.photometric_rate, silhouette=opts.photometric_silhouette,
                                 rounds=opts.photometric_rounds)
-    res = refine_poses(result.poses, options=popts)
+    res = refine_poses(result.poses, options=popts, progress=progress)
     poses = result.poses
     write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
     write_transforms_json(out / "transforms.json", res.cameras)
