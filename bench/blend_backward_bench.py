@@ -6,8 +6,9 @@ per-pixel loop it replaced (``bench/_per_pixel_backward.py``), on the same input
 Inputs, forward-rendered from three directions, float32 and float64, with random per-pixel
 gradients (a fifth of them 0, as behind a mask): ``satellite_model`` (as ``render_bench.py``:
 opaque surfaces, pixels stop early) at 320x240 and 640x480, and a scattered model at 320x240
-(40k Gaussians in a 3 m ball, opacities spread over (0, 1), as a model early in training). Prints per row the pairs, the median time of each kernel after one warm-up
-call, their ratio, and whether the two gradients are the same bits (they must be).
+(40k Gaussians in a 3 m ball, opacities spread over (0, 1), as a model early in training).
+Prints per row the pairs, the median time of each kernel after one warm-up call, their ratio,
+and whether the two gradients are the same bits (they must be).
 """
 
 from __future__ import annotations

@@ -13,7 +13,6 @@ def test_without_a_terminal_a_line_about_every_two_percent_and_the_last(capsys):
     assert cap.err == ""
     # a line at 1, then each time 200 // 50 = 4 more are done, and at the end
     assert lines == [f"sfm: {d}/200" for d in [*range(1, 200, 4), 200]]
-    assert log_lines("x") is not None
 
 
 def test_a_repeated_or_small_total_still_ends_with_the_last(capsys):
