@@ -1,5 +1,6 @@
-"""Multi-view geometry for the orbit mapper, vectorised in numpy: triangulation of many tracks at once
-and a sparse Levenberg-Marquardt bundle adjustment with one fixed, shared pinhole camera.
+"""Multi-view geometry for the orbit mapper: triangulation of many tracks at once and a sparse
+Levenberg-Marquardt bundle adjustment with one fixed, shared pinhole camera, vectorised in numpy,
+the loops over observations compiled (:mod:`.geometry_kernels`).
 
 Conventions: world-to-camera rotations ``R`` (N, 3, 3) and translations ``t`` (N, 3) (OpenCV axes,
 ``x_cam = R X + t``), or centres ``C`` (``t = -R C``); pixels in the COLMAP convention (the image's
@@ -19,6 +20,8 @@ top-left corner at 0, 0); observations as parallel arrays ``track`` / ``frame`` 
 from __future__ import annotations
 
 import numpy as np
+
+from . import geometry_kernels as gk
 
 
 def centres(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -56,28 +59,23 @@ def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, 
     compared with ``thr_px`` are whitened (:func:`reprojection_errors`); the point is the DLT's.
     """
     Ki = np.linalg.inv(K)
-    nrm = xy @ Ki[:2, :2].T + Ki[:2, 2]
+    nrm = np.ascontiguousarray(xy @ Ki[:2, :2].T + Ki[:2, 2])
+    R, t = np.ascontiguousarray(R, np.float64), np.ascontiguousarray(t, np.float64)
+    track, frame = np.asarray(track, np.int64), np.asarray(frame, np.int64)
     idx = np.nonzero(use)[0]
     active = np.ones(len(idx), bool)
     X = np.zeros((n_tracks, 3))
     okt = np.zeros(n_tracks, bool)
+    changed = np.ones(n_tracks, bool)  # tracks whose observations changed since their last solve
     for it in range(rounds + 1):
         ii = idx[active]
-        f = frame[ii]
-        P = np.concatenate([R[f], t[f][:, :, None]], 2)
-        r1 = nrm[ii, 0:1] * P[:, 2] - P[:, 0]
-        r2 = nrm[ii, 1:2] * P[:, 2] - P[:, 1]
-        r1 /= np.linalg.norm(r1, axis=1, keepdims=True)
-        r2 /= np.linalg.norm(r2, axis=1, keepdims=True)
-        M = np.zeros((n_tracks, 4, 4))
-        np.add.at(M, track[ii], r1[:, :, None] * r1[:, None, :] + r2[:, :, None] * r2[:, None, :])
-        cnt = np.bincount(track[ii], minlength=n_tracks)
-        two = np.nonzero(cnt >= 2)[0]
+        M, cnt = gk.dlt_systems(nrm, R, t, track, frame, ii, n_tracks)
+        X[changed] = 0.0
+        okt[changed] = False
+        two = np.nonzero(changed & (cnt >= 2))[0]
         _, V = np.linalg.eigh(M[two])
         Xh = V[:, :, 0]
         good = np.abs(Xh[:, 3]) > 1e-12
-        X[:] = 0.0
-        okt[:] = False
         X[two[good]] = Xh[good, :3] / Xh[good, 3:4]
         okt[two[good]] = True
         e, z = reprojection_errors(K, R, t, X[track[idx]], frame[idx], xy[idx],
@@ -90,19 +88,20 @@ def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, 
             continue
         # otherwise only each track's worst offender: one bad observation must not condemn the rest
         score = np.where(bad, e + np.where(z <= 0, 1e6, 0.0), -1.0)
-        worst = np.full(n_tracks, -1.0)
-        np.maximum.at(worst, track[idx], score)
-        active &= ~(bad & (score >= worst[track[idx]]))
+        worst = gk.segment_max(track[idx], score, n_tracks, -1.0)
+        drop = bad & (score >= worst[track[idx]])
+        active &= ~drop
+        changed[:] = False
+        changed[track[idx[drop]]] = True
     ii = idx[active]
     cnt = np.bincount(track[ii], minlength=n_tracks)
     C = centres(R, t)
     ray = X[track[ii]] - C[frame[ii]]
     ray /= np.linalg.norm(ray, axis=1, keepdims=True) + 1e-12
-    mean = np.zeros((n_tracks, 3))
-    np.add.at(mean, track[ii], ray)
+    mean = gk.segment_sum_rows(track[ii], ray, n_tracks)
     mean /= np.linalg.norm(mean, axis=1, keepdims=True) + 1e-12
-    half = np.zeros(n_tracks)
-    np.maximum.at(half, track[ii], np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", ray, mean[track[ii]]), -1, 1))))
+    half = gk.segment_max(track[ii], np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", ray, mean[track[ii]]), -1, 1))),
+                          n_tracks, 0.0)
     ok = okt & (cnt >= 2) & (2.0 * half >= min_angle_deg)
     kept = np.zeros(len(track), bool)
     kept[ii] = ok[track[ii]]
@@ -134,35 +133,6 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(*shape, 3)
 
 
-def _pairs_within_points(pt: np.ndarray, n_pts: int) -> tuple[np.ndarray, np.ndarray]:
-    """All ordered pairs (o1, o2) of observations of the same point (o1 == o2 included)."""
-    order = np.argsort(pt, kind="stable")
-    starts = np.searchsorted(pt[order], np.arange(n_pts + 1))
-    lengths = np.diff(starts)
-    pa, pb = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    for length in np.unique(lengths):
-        if length == 0:
-            continue
-        base = starts[:-1][lengths == length][:, None]
-        ii, jj = np.meshgrid(np.arange(length), np.arange(length), indexing="ij")
-        pa.append((base + ii.ravel()[None]).ravel())
-        pb.append((base + jj.ravel()[None]).ravel())
-    return order[np.concatenate(pa)], order[np.concatenate(pb)]
-
-
-def _summer(index: np.ndarray, size: int):
-    """A function summing rows of an (m, ...) array into ``size`` bins by ``index`` (a sparse product)."""
-    from scipy.sparse import csr_matrix
-
-    A = csr_matrix((np.ones(len(index)), (index, np.arange(len(index)))), shape=(size, len(index)))
-
-    def total(vals: np.ndarray) -> np.ndarray:
-        flat = vals.reshape(len(index), int(np.prod(vals.shape[1:])))  # (no -1: zero rows when all cameras are fixed)
-        return (A @ flat).reshape((size,) + vals.shape[1:])
-
-    return total
-
-
 def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, cam: np.ndarray, pt: np.ndarray,
                   xy: np.ndarray, *, loss_scale: float = 1.0, iterations: int = 20, fixed=(),
                   tolerance: float = 1e-6, whiten: np.ndarray | None = None,
@@ -191,13 +161,14 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
         return R, C, X, summary
     fid = np.full(nc, -1)
     fid[free] = np.arange(nf)
-    fo = np.nonzero(free[cam])[0]  # observations in free cameras
-    fc = fid[cam[fo]]
-    pa, pb = _pairs_within_points(pt[fo], npt)  # indices into fo
-    pair_sum = _summer(fc[pa] * nf + fc[pb], nf * nf)
-    cam_sum, pt_sum = _summer(fc, nf), _summer(pt, npt)
-    fo_pt = pt[fo]
-    fpt_sum = _summer(fo_pt, npt)
+    # the observations in free cameras grouped by point (stable): the pairs the Schur complement sums
+    fo = np.nonzero(free[cam])[0]
+    by_pt = fo[np.argsort(pt[fo], kind="stable")]
+    pt_start = np.searchsorted(pt[by_pt], np.arange(npt + 1))
+    by_pt_fid = fid[cam[by_pt]]
+    whiten_arg = Wr if Wr is not None else np.zeros((1, 2, 2))
+    cam_i, pt_i = np.asarray(cam, np.int64), np.asarray(pt, np.int64)
+    xy = np.asarray(xy, np.float64)
 
     def residual(R, C, X):
         xc = np.einsum("nij,nj->ni", R[cam], X[pt] - C[cam])
@@ -228,41 +199,16 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     cur = cost(R, C, X)
     summary["initial_cost"] = float(cur)
     lam = 1e-3
-    I3, I6 = np.eye(3), np.eye(6)
     for it in range(iterations):
-        r, xc = residual(R, C, X)
-        front = xc[:, 2] > 1e-9
-        z = np.where(front, xc[:, 2], 1.0)
-        w = np.where(front, 1.0 / (1.0 + (r ** 2).sum(1) / s2), 0.0)  # Cauchy IRLS weights; none behind a camera
-        r = np.where(front[:, None], r, 0.0)
-        Pj = np.zeros((no, 2, 3))
-        Pj[:, 0, 0] = fx / z
-        Pj[:, 0, 2] = -fx * xc[:, 0] / z ** 2
-        Pj[:, 1, 1] = fy / z
-        Pj[:, 1, 2] = -fy * xc[:, 1] / z ** 2
-        if Wr is not None:
-            Pj = Wr @ Pj
-        Jpt = Pj @ R[cam]
-        wJpt = w[:, None, None] * Jpt
-        V = pt_sum(np.swapaxes(Jpt, 1, 2) @ wJpt)
-        gp = pt_sum((np.swapaxes(Jpt, 1, 2) @ (w[:, None] * r)[:, :, None])[:, :, 0])
-        Jc = np.concatenate([Pj[fo] @ -_skew(xc[fo]), -Jpt[fo]], 2)  # (nfo, 2, 6): rotation increment, centre
-        JcT = np.swapaxes(Jc, 1, 2)
-        U = cam_sum(JcT @ (w[fo, None, None] * Jc))
-        Wb = JcT @ wJpt[fo]  # (nfo, 6, 3)
-        gc = cam_sum((JcT @ (w[fo, None] * r[fo])[:, :, None])[:, :, 0])
+        V, gp, U, gc, Wb_all = gk.normal_blocks(fx, fy, K[0, 2], K[1, 2], R, C, X, cam_i, pt_i, xy, whiten_arg,
+                                                        Wr is not None, s2, fid, nf)
         if prior is not None and len(pc):
             U[fid[pc]] += np.diag(prior_w)
             gc[fid[pc]] += prior_residual(R, C) * prior_w
         improved = False
         for _ in range(10):
-            Vi = np.linalg.inv(V + lam * np.einsum("nii->ni", V)[:, :, None] * I3 + 1e-12 * I3)
+            S, rhs, Vi = gk.reduced_system(V, gp, U, gc, Wb_all, lam, pt_start, by_pt, by_pt_fid, nf)
             if nf:
-                Y = Wb @ Vi[fo_pt]
-                Sb = -pair_sum(Y[pa] @ np.swapaxes(Wb[pb], 1, 2)).reshape(nf, nf, 6, 6)
-                Sb[np.arange(nf), np.arange(nf)] += U + lam * np.einsum("nii->ni", U)[:, :, None] * I6
-                S = Sb.transpose(0, 2, 1, 3).reshape(nf * 6, nf * 6)
-                rhs = -gc.reshape(-1) + cam_sum((Wb @ (Vi @ gp[:, :, None])[fo_pt])[:, :, 0]).reshape(-1)
                 try:
                     dcf = np.linalg.solve(S, rhs).reshape(nf, 6)
                 except np.linalg.LinAlgError:
@@ -272,8 +218,7 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
                 dcf = np.zeros((0, 6))
             dc = np.zeros((nc, 6))
             dc[free] = dcf
-            bp = fpt_sum((np.swapaxes(Wb, 1, 2) @ dcf[fc][:, :, None])[:, :, 0]) if nf else np.zeros((npt, 3))
-            dp = -(Vi @ (gp + bp)[:, :, None])[:, :, 0]
+            dp = gk.point_step(Vi, gp, Wb_all, dcf, pt_start, by_pt, by_pt_fid)
             Rn, Cn, Xn = so3_exp(dc[:, :3]) @ R, C + dc[:, 3:], X + dp
             new = cost(Rn, Cn, Xn)
             if new < cur:
