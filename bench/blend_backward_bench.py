@@ -74,8 +74,9 @@ def main() -> None:
                 ga[rng.random((H, W)) < 0.2] = 0.0
                 gt = rng.normal(size=(H, W))
                 args = (res["gd"], res["tile_start"], res["pair_gauss"], res["last"], res["T"], ga, gt, W, H, BLOCK)
-                same = np.array_equal(K.blend_backward(*args), per_pixel_backward(*args))
-                t_new = _median_ms(lambda: K.blend_backward(*args), a.runs)
+                order = K.thread_order(K.block_walks(res["last"], res["tile_start"], W, H, BLOCK), a.threads)
+                same = np.array_equal(K.blend_backward(*args, order), per_pixel_backward(*args))
+                t_new = _median_ms(lambda: K.blend_backward(*args, order), a.runs)
                 t_old = _median_ms(lambda: per_pixel_backward(*args), a.runs)
                 ratios.append(t_new / t_old)
                 label = f"{kind} {n // 1000}k {W}x{H} view {k}"

@@ -53,19 +53,21 @@ def numba_side(path: str, runs: int) -> None:
     from satsplat_addon.gaussians.synthetic import satellite_model
     from satsplat_addon.render import numba_kernels as K
     from satsplat_addon.render import numba_render as NR
+    from satsplat_addon.render.cpu_forward import BLOCK, camera_args, forward
 
     model = satellite_model(50_000, seed=0)
     cam = bench_camera(320)
     inputs = [NR._np(t) for t in (model.means, model.f_dc, model.f_rest, model.opacity, model.log_scales,
                                   model.quats, torch.zeros(len(model), 2))]
     t0 = time.perf_counter()
-    res = NR._forward(tuple(inputs), 3, NR._camera_args(cam), np.array([160.0, 120.0]))
+    res = forward(tuple(inputs), 3, camera_args(cam), np.array([160.0, 120.0]))
     print(f"numba first call (compile or cache load): {time.perf_counter() - t0:.1f} s")
-    W, H, s = cam.width, cam.height, NR.BLOCK
+    W, H, s = cam.width, cam.height, BLOCK
     for threads in (1, 2):
         numba.set_num_threads(threads)
         cpu0 = time.process_time()
-        ms = _median_ms(lambda: K.blend_forward(res["gd"], res["tile_start"], res["pair_gauss"], W, H, s), runs)
+        order = K.thread_order(np.diff(res["tile_start"]), threads)
+        ms = _median_ms(lambda: K.blend_forward(res["gd"], res["tile_start"], res["pair_gauss"], W, H, s, order), runs)
         cpu = (time.process_time() - cpu0) / (runs + 1) * 1e3
         print(f"| numba {numba.__version__} prange | {threads} | {ms:.1f} ms | CPU time {cpu:.1f} ms per call | "
               f"{_threads()} OS threads |")

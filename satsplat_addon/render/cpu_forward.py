@@ -38,6 +38,8 @@ def forward(inputs, degree: int, cam_args: tuple, scale: np.ndarray) -> dict:
     """Render ``inputs`` = (means, f_dc, f_rest, opacity, log_scales, quats, viewspace offsets)
     (contiguous float32 or float64 arrays); the kernels' outputs by name (``acc`` (H, W, 4):
     rgb and depth blended; ``T`` (H, W) final transmittance; the tables the backward needs)."""
+    import numba
+
     from . import numba_kernels as K
 
     means, f_dc, f_rest, opacity, log_scales, quats, offset = inputs
@@ -45,7 +47,8 @@ def forward(inputs, degree: int, cam_args: tuple, scale: np.ndarray) -> dict:
     gd, cull, radii, rect, m2d = K.preprocess(means, log_scales, quats, opacity, f_dc, f_rest, offset * scale,
                                              degree, *cam_args)
     tile_start, pair_gauss = K.bin_tiles(gd, cull, radii, rect, W, H, BLOCK)
-    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H, BLOCK)
+    order = K.thread_order(np.diff(tile_start), numba.get_num_threads())
+    acc, T, last, evals = K.blend_forward(gd, tile_start, pair_gauss, W, H, BLOCK, order)
     return dict(gd=gd, radii=radii, m2d=m2d, tile_start=tile_start, pair_gauss=pair_gauss, acc=acc, T=T,
                 last=last, evaluations=int(evals.sum()))
 

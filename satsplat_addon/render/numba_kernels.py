@@ -9,6 +9,8 @@ The same rules as the torch path (:mod:`.projection`, :mod:`.sh`, :mod:`.tiles`,
 * :func:`bin_tiles`: every visible Gaussian in each 16x16 tile of its rectangle whose pixels may
   reach alpha 1/255 (the torch path's conservative ellipse tests, at tile size), in depth order
   (stable: equal depths keep the Gaussian order).
+* :func:`thread_order`: the blocks dealt to the threads' runs of the parallel loops by cost
+  (entries for the forward, :func:`block_walks` for the backward).
 * :func:`blend_forward` (parallel over tiles): per pixel the sequential front-to-back loop with
   the ``power > 0`` and 1/255 skips, the 0.99 clamp and the stop before T falls below 1e-4
   (walked entry by entry over a block's pixels at once).
@@ -347,23 +349,69 @@ def bin_tiles(gd, cull, radii, rect, W, H, s):
     return tile_start, pair_gauss
 
 
+@njit(cache=True)
+def thread_order(cost, n_threads):
+    """The order in which the blend kernels take the blocks, balancing ``cost`` (per block) over
+    ``n_threads``: numba's static schedule gives thread ``k`` the ``k``-th of ``n_threads`` equal,
+    contiguous runs of a parallel loop's iterations (the last also the remainder), and the blocks
+    of a satellite on black space are not spread evenly over the image (in a training step, the
+    lower half of the image held two thirds of the work). The blocks go, by decreasing cost, to the
+    run with the least cost so far that has room; each run then keeps image order. The order
+    changes no pixel: every block is computed on its own."""
+    n = cost.shape[0]
+    t = max(1, min(n_threads, n))
+    size = n // t
+    cap = np.full(t, size, np.int64)
+    cap[t - 1] = n - size * (t - 1)
+    fill = np.zeros(t, np.int64)
+    load = np.zeros(t)
+    order = np.empty(n, np.int64)
+    for b in np.argsort(-cost.astype(np.float64), kind="mergesort"):
+        best = -1
+        for k in range(t):
+            if fill[k] < cap[k] and (best < 0 or load[k] < load[best]):
+                best = k
+        order[best * size + fill[best]] = b
+        fill[best] += 1
+        load[best] += cost[b]
+    for k in range(t):  # each run in image order: neighbouring blocks share Gaussians (cache)
+        order[k * size:k * size + cap[k]] = np.sort(order[k * size:k * size + cap[k]])
+    return order
+
+
+@njit(cache=True)
+def block_walks(last, tile_start, W, H, s):
+    """Per block, the entries its backward walks: one past the last entry any of its pixels used
+    (``last`` from :func:`blend_forward`), the backward's cost for :func:`thread_order`."""
+    nx = (W + s - 1) // s
+    walk = np.zeros(tile_start.shape[0] - 1, np.int64)
+    for py in range(H):
+        for px in range(W):
+            tl = (py // s) * nx + px // s
+            walk[tl] = max(walk[tl], last[py, px] - tile_start[tl])
+    return walk
+
+
 @njit(parallel=True, cache=True)
-def blend_forward(gd, tile_start, pair_gauss, W, H, s):
+def blend_forward(gd, tile_start, pair_gauss, W, H, s, order):
     """(acc (H, W, 4), T (H, W), last (H, W) one past the last contributing pair, evaluations per
     block), for s x s blocks binned by :func:`bin_tiles`.
 
     Each block walks its entries once, front to back, and each entry is evaluated at every pixel
     of the block still blending (the power for the whole block first, a loop without branches
-    that compiles to SIMD, then the per-pixel rules); a pixel leaves at its own stop, the block when
+    that compiles to SIMD, then the list of the pixels the entry reaches, also without branches,
+    then the per-pixel rules for those); a pixel leaves at its own stop, the block when
     every pixel has left. Every pixel sees the same operations in the same order as a per-pixel
-    loop, so the images are the same bits."""
+    loop, so the images are the same bits. ``order``: the blocks in the order the threads take them
+    (:func:`thread_order`; any permutation gives the same result)."""
     nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     acc = np.zeros((H, W, N_FEAT))
     T_out = np.ones((H, W))
     last = np.zeros((H, W), np.int64)
     evals = np.zeros(ntiles, np.int64)
-    for tl in prange(ntiles):
+    for it in prange(ntiles):
+        tl = order[it]
         start, end = tile_start[tl], tile_start[tl + 1]
         if start == end:
             continue
@@ -379,6 +427,7 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
         seen = np.full(n, end - start, np.int64)  # entries the pixel evaluated
         live = np.ones(n, np.bool_)
         power = np.empty(n)
+        hit = np.empty(n, np.int64)  # the pixels an entry reaches, in row-major order
         n_live = n
         for j in range(end - start):
             g = pair_gauss[start + j]
@@ -387,11 +436,15 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
                 dx = mx - fx[q]
                 dy = my - fy[q]
                 power[q] = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
-            for q in range(n):
+            m = 0
+            for q in range(n):  # without branches: most entries miss most of a block's pixels
                 pw = power[q]
-                if not live[q] or pw > 0.0 or pw < cut:
-                    continue
-                alpha = min(ALPHA_MAX, op * math.exp(pw))
+                hit[m] = q
+                m += live[q] & (not pw > 0.0) & (not pw < cut)
+            f0, f1, f2, f3 = gd[g, 7], gd[g, 8], gd[g, 9], gd[g, 10]
+            for k in range(m):
+                q = hit[k]
+                alpha = min(ALPHA_MAX, op * math.exp(power[q]))
                 if alpha < ALPHA_MIN:
                     continue
                 test_T = T[q] * (1.0 - alpha)
@@ -401,10 +454,10 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
                     n_live -= 1
                     continue
                 w = alpha * T[q]
-                c0[q] += w * gd[g, 7]
-                c1[q] += w * gd[g, 8]
-                c2[q] += w * gd[g, 9]
-                c3[q] += w * gd[g, 10]
+                c0[q] += w * f0
+                c1[q] += w * f1
+                c2[q] += w * f2
+                c3[q] += w * f3
                 T[q] = test_T
                 stop[q] = j + 1
             if n_live == 0:
@@ -421,18 +474,20 @@ def blend_forward(gd, tile_start, pair_gauss, W, H, s):
 
 
 @njit(parallel=True, cache=True)
-def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H, s):
+def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, W, H, s, order):
     """Per-pair gradients (P, 10): d mx, d my, d conic (3), d opacity, d features (4).
 
     Each block walks its entries once, back to front from the last any of its pixels used, as
     :func:`blend_forward` walks them forward: the power for every pixel of the block first (a
-    loop without branches, SIMD), then each pixel still behind its own last entry goes one step
-    back. A pixel sees the same operations in the same order as a per-pixel loop, and each
-    entry's gradient is summed over the pixels in row-major order, so the result is the same bits."""
+    loop without branches, SIMD), then each pixel still behind its own last entry that the entry
+    reaches (listed without branches) goes one step back. A pixel sees the same operations in the same order as a per-pixel loop, and each
+    entry's gradient is summed over the pixels in row-major order, so the result is the same bits.
+    ``order`` as in :func:`blend_forward` (balanced by :func:`block_walks`)."""
     nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
     d_pair = np.zeros((pair_gauss.shape[0], 10))
-    for tl in prange(ntiles):
+    for it in prange(ntiles):
+        tl = order[it]
         start, end = tile_start[tl], tile_start[tl + 1]
         if start == end:
             continue
@@ -445,6 +500,7 @@ def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, 
         S = np.zeros(n)  # sum of w_k g_k over contributing k after the current entry
         stop = np.empty(n, np.int64)  # one past the pixel's last contributing entry
         power = np.empty(n)
+        hit = np.empty(n, np.int64)
         walk = 0
         for q in range(n):
             py, px = py0 + q // bw, px0 + q % bw
@@ -463,11 +519,15 @@ def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, 
                 dx = mx - fx[q]
                 dy = my - fy[q]
                 power[q] = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
-            d0 = d1 = d2 = d3 = d4 = d5 = d6 = d7 = d8 = d9 = 0.0
-            for q in range(n):
+            m = 0
+            for q in range(n):  # without branches, as in the forward
                 pw = power[q]
-                if j >= stop[q] or pw > 0.0 or pw < cut:
-                    continue
+                hit[m] = q
+                m += (j < stop[q]) & (not pw > 0.0) & (not pw < cut)
+            d0 = d1 = d2 = d3 = d4 = d5 = d6 = d7 = d8 = d9 = 0.0
+            for k in range(m):
+                q = hit[k]
+                pw = power[q]
                 ex = math.exp(pw)
                 raw = op * ex
                 alpha = min(ALPHA_MAX, raw)

@@ -46,12 +46,15 @@ class _NumbaRender(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_acc, grad_T):
+        import numba
+
         res, setup = ctx.res, ctx.setup
         W, H = setup["cam"][-2], setup["cam"][-1]
         ga = np.zeros((H, W, K.N_FEAT)) if grad_acc is None else _np(grad_acc).astype(np.float64, copy=False)
         gt = np.zeros((H, W)) if grad_T is None else _np(grad_T).astype(np.float64, copy=False)
+        order = K.thread_order(K.block_walks(res["last"], res["tile_start"], W, H, BLOCK), numba.get_num_threads())
         d_pair = K.blend_backward(res["gd"], res["tile_start"], res["pair_gauss"], res["last"], res["T"], ga, gt,
-                                  W, H, BLOCK)
+                                  W, H, BLOCK, order)
         means, f_dc, f_rest, opacity, log_scales, quats, _ = ctx.inputs
         d_gd = K.sum_pairs(d_pair, res["pair_gauss"], means.shape[0])
         d_means, d_ls, d_q, d_logit, d_dc, d_rest, d_m2d = K.preprocess_backward(
