@@ -521,7 +521,7 @@ def test_patch_rounds_need_the_orbit_mapper():
     SfmOptions(patch_rounds=1, intrinsics=Intrinsics(300, 300, 160, 120, 320, 240)).check()
 
 
-@pytest.mark.parametrize("missing", ["pycolmap", "scipy"])
+@pytest.mark.parametrize("missing", ["pycolmap", "scipy", "numba"])
 def test_sfm_without_its_dependencies_names_the_one_to_install(tmp_path, monkeypatch, missing):
     import sys
 

@@ -170,7 +170,8 @@ class SfmOptions:
             else "incremental"
 
 
-SFM_MODULES = ("pycolmap", "scipy")  # COLMAP's features and mapper; the bundle adjustment's sparse algebra
+#: COLMAP's features and mapper; the tracks' graph and rotations; the orbit mapper's compiled loops
+SFM_MODULES = ("pycolmap", "scipy", "numba")
 
 
 def missing_modules() -> list[str]:

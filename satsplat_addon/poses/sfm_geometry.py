@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import geometry_kernels as gk
-
 
 def centres(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return -np.einsum("nji,nj->ni", R, t)
@@ -58,6 +56,8 @@ def triangulate(K: np.ndarray, R: np.ndarray, t: np.ndarray, track: np.ndarray, 
     whose rays meet at ``min_angle_deg`` or more. With ``whiten`` (len(track), 2, 2) the errors
     compared with ``thr_px`` are whitened (:func:`reprojection_errors`); the point is the DLT's.
     """
+    from . import geometry_kernels as gk  # numba: here, so that the module's small helpers load without it
+
     Ki = np.linalg.inv(K)
     nrm = np.ascontiguousarray(xy @ Ki[:2, :2].T + Ki[:2, 2])
     R, t = np.ascontiguousarray(R, np.float64), np.ascontiguousarray(t, np.float64)
@@ -146,6 +146,8 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     ``prior`` ``(cameras, R0, C0, sigma_rad, sigma_centre)``: a Gaussian prior on those (free) cameras'
     poses, ``0.5 |log(R R0^T)|^2 / sigma_rad^2 + 0.5 |C - C0|^2 / sigma_centre^2`` added to the cost
     (in the pixel cost's units: a prior of sigma_rad counts like a 1 px residual)."""
+    from . import geometry_kernels as gk
+
     R, C, X = R.copy(), C.copy(), X.copy()
     Wr = None if whiten is None else np.asarray(whiten, np.float64)
     nc, npt, no = len(R), len(X), len(cam)
