@@ -5,9 +5,10 @@ image), on the same inputs in one run.
     python bench/thread_order_bench.py [--runs 9] [--threads 2]
 
 Inputs: ``satellite_model`` (opaque surfaces, as ``render_bench.py``) seen centred and seen with the
-target low in the frame, the scattered 40k model of ``blend_backward_bench.py``, and the default scene's trained 3DGS model
-seen from three of its cameras. Prints per row the forward's and backward's median times in both orders, their ratios, and
-whether the outputs are the same bits (they must be), then the median ratios.
+target low in the frame, the scattered 40k model of ``blend_backward_bench.py``, and the default
+scene's trained 3DGS model seen from three of its cameras. Prints per row the forward's and
+backward's median times in both orders, their ratios, and whether the outputs are the same bits
+(they must be), then the median ratios.
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
-"""Compiled inner loops of the orbit mapper's bundle adjustment (:func:`.sfm_geometry.bundle_adjust`).
+"""Compiled inner loops of the orbit mapper's geometry (:mod:`.sfm_geometry`).
 
-The normal equations of one Levenberg-Marquardt step, block by block, and the Schur complement
-that eliminates the points, as loops over the observations (numba). The arithmetic is the one
+For :func:`.sfm_geometry.bundle_adjust`: the normal equations of one Levenberg-Marquardt step,
+block by block, the Schur complement that eliminates the points and the points' back-substitution,
+as loops over the observations (numba); for :func:`.sfm_geometry.triangulate`: the per-track DLT
+systems and the per-track maxima and sums (numpy's ``ufunc.at``, slow). The arithmetic is the one
 ``bundle_adjust`` documents (its tests hold it to the optimum of constructed orbits, and
 ``tests/test_sfm_geometry_kernels.py`` to a dense brute-force Jacobian); numpy's batched products of
 2x3 and 6x3 matrices spent most of the mapper's time in allocation, these loops do not allocate
@@ -142,7 +144,8 @@ def reduced_system(V, gp, U, gc, Wb, lam, start, order, obs_fid, nf):
                 fb = obs_fid[kb]
                 for i in range(6):
                     for j in range(6):
-                        S[6 * fa + i, 6 * fb + j] -= Y[i, 0] * Wb[ob, j, 0] + Y[i, 1] * Wb[ob, j, 1] + Y[i, 2] * Wb[ob, j, 2]
+                        S[6 * fa + i, 6 * fb + j] -= (Y[i, 0] * Wb[ob, j, 0] + Y[i, 1] * Wb[ob, j, 1]
+                                                      + Y[i, 2] * Wb[ob, j, 2])
     return S, rhs, Vi
 
 

@@ -202,14 +202,14 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     summary["initial_cost"] = float(cur)
     lam = 1e-3
     for it in range(iterations):
-        V, gp, U, gc, Wb_all = gk.normal_blocks(fx, fy, K[0, 2], K[1, 2], R, C, X, cam_i, pt_i, xy, whiten_arg,
-                                                        Wr is not None, s2, fid, nf)
+        V, gp, U, gc, Wb = gk.normal_blocks(fx, fy, K[0, 2], K[1, 2], R, C, X, cam_i, pt_i, xy, whiten_arg,
+                                            Wr is not None, s2, fid, nf)
         if prior is not None and len(pc):
             U[fid[pc]] += np.diag(prior_w)
             gc[fid[pc]] += prior_residual(R, C) * prior_w
         improved = False
         for _ in range(10):
-            S, rhs, Vi = gk.reduced_system(V, gp, U, gc, Wb_all, lam, pt_start, by_pt, by_pt_fid, nf)
+            S, rhs, Vi = gk.reduced_system(V, gp, U, gc, Wb, lam, pt_start, by_pt, by_pt_fid, nf)
             if nf:
                 try:
                     dcf = np.linalg.solve(S, rhs).reshape(nf, 6)
@@ -220,7 +220,7 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
                 dcf = np.zeros((0, 6))
             dc = np.zeros((nc, 6))
             dc[free] = dcf
-            dp = gk.point_step(Vi, gp, Wb_all, dcf, pt_start, by_pt, by_pt_fid)
+            dp = gk.point_step(Vi, gp, Wb, dcf, pt_start, by_pt, by_pt_fid)
             Rn, Cn, Xn = so3_exp(dc[:, :3]) @ R, C + dc[:, 3:], X + dp
             new = cost(Rn, Cn, Xn)
             if new < cur:

@@ -480,8 +480,9 @@ def blend_backward(gd, tile_start, pair_gauss, last, T_final, grad_acc, grad_T, 
     Each block walks its entries once, back to front from the last any of its pixels used, as
     :func:`blend_forward` walks them forward: the power for every pixel of the block first (a
     loop without branches, SIMD), then each pixel still behind its own last entry that the entry
-    reaches (listed without branches) goes one step back. A pixel sees the same operations in the same order as a per-pixel loop, and each
-    entry's gradient is summed over the pixels in row-major order, so the result is the same bits.
+    reaches (listed without branches) goes one step back. A pixel sees the same operations in the
+    same order as a per-pixel loop, and each entry's gradient is summed over the pixels in
+    row-major order, so the result is the same bits.
     ``order`` as in :func:`blend_forward` (balanced by :func:`block_walks`)."""
     nx = (W + s - 1) // s
     ntiles = tile_start.shape[0] - 1
