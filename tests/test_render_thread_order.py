@@ -28,6 +28,14 @@ def test_thread_order_is_a_permutation_that_balances_the_runs(threads):
         assert max(loads) < max(_runs(np.arange(n), cost, threads))
 
 
+def test_thread_order_keeps_image_order_when_it_is_balanced():
+    rng = np.random.default_rng(5)
+    cost = rng.integers(900, 1000, 1200)  # every band about as heavy (a centred target)
+    np.testing.assert_array_equal(K.thread_order(cost, 2), np.arange(1200))
+    cost[:600] *= 2  # the first half twice as heavy: dealt by cost
+    assert not np.array_equal(K.thread_order(cost, 2), np.arange(1200))
+
+
 def test_thread_order_with_more_threads_than_blocks():
     assert sorted(K.thread_order(np.array([5, 1, 3]), 8).tolist()) == [0, 1, 2]
 

@@ -45,6 +45,8 @@ N_FEAT = 4
 SKIP_MARGIN = 1e-6
 #: Gaussians per parallel work item in the per-Gaussian kernels.
 CHUNK = 256
+#: :func:`thread_order` keeps image order while its heaviest run is within this factor of the mean.
+IMAGE_ORDER_SLACK = 1.1
 
 C1 = SH_C1
 C20, C21, C22, C23, C24 = SH_C2
@@ -355,14 +357,20 @@ def thread_order(cost, n_threads):
     ``n_threads``: numba's static schedule gives thread ``k`` the ``k``-th of ``n_threads`` equal,
     contiguous runs of a parallel loop's iterations (the last also the remainder), and the blocks
     of a satellite on black space are not spread evenly over the image (in a training step, the
-    lower half of the image held two thirds of the work). The blocks go, by decreasing cost, to the
-    run with the least cost so far that has room; each run then keeps image order. The order
-    changes no pixel: every block is computed on its own."""
+    lower half of the image held two thirds of the work). Image order is kept when no run of it
+    costs more than ``IMAGE_ORDER_SLACK`` times the mean; otherwise the blocks go, by decreasing
+    cost, to the run with the least cost so far that has room, and each run then keeps image order.
+    The order changes no pixel: every block is computed on its own."""
     n = cost.shape[0]
     t = max(1, min(n_threads, n))
     size = n // t
     cap = np.full(t, size, np.int64)
     cap[t - 1] = n - size * (t - 1)
+    heaviest = 0.0  # image order when it is balanced already (a centred target): it keeps the cache warm
+    for k in range(t):
+        heaviest = max(heaviest, float(cost[k * size:k * size + cap[k]].sum()))
+    if heaviest <= IMAGE_ORDER_SLACK * float(cost.sum()) / t:
+        return np.arange(n)
     fill = np.zeros(t, np.int64)
     load = np.zeros(t)
     order = np.empty(n, np.int64)
