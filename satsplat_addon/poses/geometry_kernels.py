@@ -5,9 +5,10 @@ block by block, the Schur complement that eliminates the points and the points' 
 as loops over the observations (numba); for :func:`.sfm_geometry.triangulate`: the per-track DLT
 systems and the per-track maxima and sums (numpy's ``ufunc.at``, slow). The arithmetic is the one
 ``bundle_adjust`` documents (its tests hold it to the optimum of constructed orbits, and
-``tests/test_sfm_geometry_kernels.py`` to a dense brute-force Jacobian); numpy's batched products of
-2x3 and 6x3 matrices spent most of the mapper's time in allocation, these loops do not allocate
-per observation.
+``tests/test_sfm_geometry_kernels.py`` to a dense brute-force Jacobian). numpy's batched products of
+2x3 and 6x3 matrices and their temporaries were the mapper's largest cost (a profile of the default
+scene: 24 of its 72 s in the adjustment's own array lines); these loops allocate nothing per
+observation.
 
 Conventions as in :mod:`.sfm_geometry`: ``R`` world-to-camera rotations, ``C`` centres, the camera
 increment ``(w, dc)``: a left rotation increment ``exp(w) R`` and a centre step. ``fid`` maps a
