@@ -60,6 +60,10 @@ def main(argv=None) -> int:
                     default=d.silhouette_weight,
                     help="the trainer's void and cover alpha weights during the refinement (none: its own, 0.1 and 0)")
     ap.add_argument("--rounds", type=int, default=d.rounds, help="rounds, each a new model from the last poses")
+    ap.add_argument("--orbit-modes", type=int, default=d.orbit_modes,
+                    help="smooth corrections shared along the orbit: harmonics of the image order (0: none)")
+    ap.add_argument("--mode-rate", type=float, default=d.mode_rate,
+                    help="the orbit modes' rates as a fraction of the per-camera rates")
     ap.add_argument("--keep-mean", action="store_true", help="do not remove the mean correction (gauge free)")
     ap.add_argument("--train", nargs="*", default=[], help="TrainConfig overrides key=value")
     ap.add_argument("--threads", type=int, default=2)
@@ -76,6 +80,7 @@ def main(argv=None) -> int:
     opts = PhotometricOptions(iterations=a.iterations, warmup=a.warmup, rotation_lr=a.rotation_lr,
                               translation_lr=a.translation_lr, lr_final_mult=a.lr_final_mult, rate_ramp=a.rate_ramp,
                               silhouette_weight=a.silhouette_weight, rounds=a.rounds,
+                              orbit_modes=a.orbit_modes, mode_rate=a.mode_rate,
                               remove_mean=not a.keep_mean, seed=a.seed, threads=a.threads,
                               train={k: _value(v) for k, v in train.items()})
     t0 = time.perf_counter()

@@ -16,7 +16,8 @@ from satsplat_addon.cli import main as cli_main
 from satsplat_addon.errors import SatSplatError
 from satsplat_addon.poses import load_poses
 from satsplat_addon.poses.sfm_photometric import (PhotometricOptions, corrected_camera, moved_gaussians,
-                                                  pose_rate_multiplier, refine_poses)
+                                                  orbit_basis, photometric_options, pose_rate_multiplier,
+                                                  refine_poses)
 from satsplat_addon.poses.sfm_report import SfmReport
 from satsplat_addon.poses.types import PoseSet
 from satsplat_addon.render import render
@@ -150,6 +151,62 @@ def test_a_cameras_first_pose_step_is_the_scheduled_rate(scene):
     assert moved == pytest.approx(want, rel=1e-4)
 
 
+def test_orbit_modes_are_the_textbook_harmonics_and_cosines():
+    """Closed orbit: cos, sin(2 pi k i / n); arc: the DCT-II cosines cos(pi k (i + 1/2) / n), k >= 1.
+    Each sums to zero over the images and they are orthogonal with norm n / 2 (discrete Fourier
+    orthogonality), so they neither move the mean correction nor each other's share."""
+    n = 84
+    closed, arc = orbit_basis(n, 3, closed=True), orbit_basis(n, 3, closed=False)
+    assert closed.shape == arc.shape == (n, 6) and orbit_basis(n, 0).shape == (n, 0)
+    for i in (0, 17, 83):
+        for k in (1, 2, 3):
+            assert closed[i, k - 1] == pytest.approx(np.cos(2 * np.pi * k * i / n), abs=1e-12)
+            assert closed[i, k + 2] == pytest.approx(np.sin(2 * np.pi * k * i / n), abs=1e-12)
+        for k in range(1, 7):
+            assert arc[i, k - 1] == pytest.approx(np.cos(np.pi * k * (i + 0.5) / n), abs=1e-12)
+    for B in (closed, arc):
+        assert np.abs(B.sum(0)).max() < 1e-9
+        assert B.T @ B == pytest.approx(n / 2 * np.eye(6), abs=1e-9)
+    with pytest.raises(SatSplatError, match="orbit_modes"):
+        PhotometricOptions(orbit_modes=-1).check()
+
+
+def _axis_angle(A):
+    """The rotation vector of a rotation matrix (Rodrigues' formula inverted; angles well below pi)."""
+    angle = np.arccos(np.clip((np.trace(A) - 1) / 2, -1, 1))
+    axis = np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+    return axis * (angle / (2 * np.sin(angle)) if angle > 1e-12 else 0.5)
+
+
+def test_orbit_modes_move_every_camera_along_the_orbit_by_their_scheduled_rate(scene):
+    """One pose step with two orbit modes: the camera rendered moves by its own step and its share
+    of the modes, every other camera by its share only. Read back from the cameras (A = R^T R'),
+    the others' rotations are the basis times one (4, 3) coefficient matrix whose entries all moved
+    by Adam's first step: the rate x mode_rate x the step's multiplier; the translations alike."""
+    truth = load_poses(scene)
+    opts = PhotometricOptions(iterations=9, warmup=8, rotation_lr=1e-2, translation_lr=1e-2, rate_ramp=0.0,
+                              orbit_modes=2, mode_rate=0.5, remove_mean=False, threads=1, train=dict(sh_degree=0))
+    start = _perturbed(truth, deg=1.0, pct=2.0)
+    res = refine_poses(start, options=opts)
+    W = np.array([_axis_angle(a.R.T @ b.R) for a, b in zip(start.cameras, res.cameras)])
+    B = orbit_basis(len(W), 2)
+    fit = np.linalg.lstsq(B, W, rcond=None)[0]
+    alone = int(np.argmax(np.linalg.norm(W - B @ fit, axis=1)))  # the one rendered: its own step as well
+    rest = np.arange(len(W)) != alone
+    M = np.linalg.lstsq(B[rest], W[rest], rcond=None)[0]
+    assert np.abs(W[rest] - B[rest] @ M).max() < 1e-6
+    step = 1e-2 * 0.5 * pose_rate_multiplier(9, opts)
+    assert np.abs(M) == pytest.approx(np.full((4, 3), step), rel=1e-3)
+    own = W[alone] - B[alone] @ M
+    assert np.abs(own) == pytest.approx(np.full(3, 1e-2 * pose_rate_multiplier(9, opts)), rel=1e-3)
+    # the translations alike: t' = t + R (c - A c + e b), so b = (R^T (t' - t) - c + A c) / e
+    c, e = np.array(res.log["centre"]), res.log["extent"]
+    T = np.array([(a.R.T @ (b.t - a.t) - c + (a.R.T @ b.R) @ c) / e for a, b in zip(start.cameras, res.cameras)])
+    Mb = np.linalg.lstsq(B[rest], T[rest], rcond=None)[0]
+    assert np.abs(T[rest] - B[rest] @ Mb).max() < 1e-5
+    assert np.abs(Mb) == pytest.approx(np.full((4, 3), step), rel=1e-2)
+
+
 def test_bad_input_is_one_clear_error(scene, tmp_path):
     truth = load_poses(scene)
     no_images = PoseSet(truth.cameras, truth.source, tmp_path / "missing", truth.points_xyz, truth.points_rgb)
@@ -193,6 +250,8 @@ def test_the_report_says_the_refinement_ran_and_the_errors_before():
     rep.photometric.update(rate=0.01, silhouette_weight=1.0, rounds=2)
     assert ("photometric pose refinement: 900 steps x 2 rounds at rate 0.01, silhouette weight 1 through"
             in rep.summary())
+    rep.photometric.update(modes=3)
+    assert "900 steps x 2 rounds, 3 orbit modes at rate 0.01, silhouette weight 1 through" in rep.summary()
 
 
 def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
@@ -234,7 +293,7 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     got = load_poses(out / "sparse" / "0")
     result = SfmResult(got, len(got.cameras), len(got.cameras), (), len(got.points_xyz), out)
     opts = SfmOptions(refine_photometric=30, threads=2, photometric_rate=5e-3, photometric_silhouette=0.5,
-                      photometric_rounds=2)
+                      photometric_rounds=2, photometric_modes=2)
     opts.check()
     names = [c.name for c in got.cameras]
     total = progress_steps(opts)
@@ -246,7 +305,7 @@ def test_sfm_writes_the_refined_poses_and_reports_the_errors_before(scene, tmp_p
     assert seen == [(STEPS - 1 + p, total) for p in sorted({k * PHOTOMETRIC_STEPS // 60 for k in range(1, 61)})]
     assert seen[-1] == (total - 1, total)  # the report is the last step
     assert info["iterations"] == 30 and info["warmup"] == 10 and info["seconds"] > 0
-    assert info["rate"] == 5e-3 and info["silhouette_weight"] == 0.5 and info["rounds"] == 2
+    assert info["rate"] == 5e-3 and info["silhouette_weight"] == 0.5 and info["rounds"] == 2 and info["modes"] == 2
     c0, r0 = _errors(got.cameras, truth.cameras)
     assert info["errors_before"]["rotation_median_deg"] == pytest.approx(np.median(r0), rel=1e-6)
     assert info["errors_before"]["centre_median_pct"] == pytest.approx(np.median(c0), rel=1e-6)
@@ -271,13 +330,18 @@ def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path,
 
     base = ["sfm", "--images", str(tmp_path), "--out", str(tmp_path / "o"), "--refine-photometric", "30"]
     opts = options_from_args(build_parser().parse_args(base))
-    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (1e-2, 1.0, 1)
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds,
+            opts.photometric_modes) == (1e-2, 1.0, 1, 0)
     opts = options_from_args(build_parser().parse_args(base + ["--photometric-rate", "0.003",
                                                                "--photometric-silhouette", "0.5",
-                                                               "--photometric-rounds", "2"]))
-    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds) == (0.003, 0.5, 2)
+                                                               "--photometric-rounds", "2",
+                                                               "--photometric-modes", "3", "--open"]))
+    assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds,
+            opts.photometric_modes) == (0.003, 0.5, 2, 3)
+    popts = photometric_options(30, modes=opts.photometric_modes, closed=opts.closed)
+    assert (popts.orbit_modes, popts.closed) == (3, False)
     for bad in ({"photometric_rate": 0.0}, {"photometric_rate": 0.5}, {"photometric_silhouette": -1.0},
-                {"photometric_rounds": 0}):
+                {"photometric_rounds": 0}, {"photometric_modes": -1}, {"photometric_modes": 21}):
         with pytest.raises(SatSplatError, match="--photometric-"):
             SfmOptions(**bad).check()
     capsys.readouterr()

@@ -133,8 +133,8 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                                 description="CSV name,x,y,z,sigma or JSON: nominal camera positions in metres")
     refine_photometric: IntProperty(name="Photometric Steps", default=0, min=0, soft_max=6000, max=1_000_000,
                                     description="then refine the poses through a 3DGS model of the images, this many "
-                                                "training steps (0: off; 3000 takes about 5 minutes on 2 CPU cores "
-                                                "and needs torch)")
+                                                "training steps (0: off; 2000 take 2-4 minutes on 2 CPU cores, "
+                                                "3000 half as long again; needs torch)")
     photometric_bent: BoolProperty(name="Bent Orbit", default=False,
                                    description="with Photometric Steps: two rounds, each with a new model "
                                                "(twice the time), for an orbit whose loop closed weakly (the "

@@ -85,6 +85,11 @@ def register(sub) -> None:
     g.add_argument("--photometric-rounds", type=integer(1, 20, "rounds"), default=d.photometric_rounds,
                    metavar="N", help="--refine-photometric: run it N times, each with a new model from the last "
                                      "poses (default 1; 2 for a bent orbit: each round takes minutes)")
+    g.add_argument("--photometric-modes", type=integer(0, 20, "modes"), default=d.photometric_modes,
+                   metavar="K", help="--refine-photometric: also correct the cameras together by K smooth modes "
+                                     "along the orbit (harmonics of the image order; default 0: none; on two bent "
+                                     "orbits 3 lowered the errors of one round, mixed over two, and it costs a "
+                                     "close orbit accuracy: see docs/sfm.md)")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")
@@ -122,7 +127,7 @@ def options_from_args(args):
                       seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference,
                       refine_photometric=args.refine_photometric, photometric_rate=args.photometric_rate,
                       photometric_silhouette=args.photometric_silhouette,
-                      photometric_rounds=args.photometric_rounds)
+                      photometric_rounds=args.photometric_rounds, photometric_modes=args.photometric_modes)
 
 
 def run(args) -> int:

@@ -119,6 +119,7 @@ class SfmOptions:
     photometric_rate: float = PhotometricOptions.rotation_lr  # its pose rates (radians, fraction of the extent)
     photometric_silhouette: float | None = PhotometricOptions.silhouette_weight  # None: the trainer's own
     photometric_rounds: int = 1  # its rounds, each a new model from the last round's poses
+    photometric_modes: int = 0  # its smooth corrections shared along the orbit (harmonics; 0: none)
     extra: dict = field(default_factory=dict)
 
     def check(self) -> None:
@@ -159,6 +160,8 @@ class SfmOptions:
                                 f"{self.photometric_silhouette}")
         if not 1 <= self.photometric_rounds <= 20:
             raise SatSplatError(f"--photometric-rounds must be between 1 and 20, got {self.photometric_rounds}")
+        if not 0 <= self.photometric_modes <= 20:
+            raise SatSplatError(f"--photometric-modes must be between 0 and 20, got {self.photometric_modes}")
         if self.mapper == "orbit" and self.refine_intrinsics:
             raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
                                 "incremental or global")
@@ -548,12 +551,13 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
             before = None
     popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads,
                                 rate=opts.photometric_rate, silhouette=opts.photometric_silhouette,
-                                rounds=opts.photometric_rounds)
+                                rounds=opts.photometric_rounds, modes=opts.photometric_modes, closed=opts.closed)
     res = refine_poses(result.poses, options=popts, progress=progress)
     poses = result.poses
     write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
     write_transforms_json(out / "transforms.json", res.cameras)
     info = {"iterations": popts.iterations, "warmup": popts.warmup, "rounds": popts.rounds, "rate": popts.rotation_lr,
+            "modes": popts.orbit_modes,
             "rate_ramp": popts.rate_ramp, "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
             "gaussians": res.log["gaussians"],
             "correction_deg_median": res.log["correction_deg_median"],
@@ -646,6 +650,7 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: s
         d["photometric_rate"] = opts.photometric_rate
         d["photometric_silhouette"] = opts.photometric_silhouette
         d["photometric_rounds"] = opts.photometric_rounds
+        d["photometric_modes"] = opts.photometric_modes
     return d
 
 

@@ -39,6 +39,13 @@ Choices:
 - ``rounds``: the whole refinement again from the refined poses, with a new model. A model fitted
   to bent poses has absorbed part of the bend into its shape; one built afresh from better poses
   has absorbed less, so the next round can take more of it out;
+- ``orbit_modes`` (0: off): besides its own correction, camera ``i`` takes the share
+  ``phi_k(i)`` of shared coefficients, ``phi`` smooth functions of the image order along the orbit
+  (:func:`orbit_basis`: harmonics of a closed orbit, cosines of an arc). Their gradient comes from
+  every view, one after another, so a bend (a smooth error along the orbit, which the model
+  absorbs as fast as one camera at a time takes it out) moves as one; their rates are
+  ``mode_rate`` (0.1) times the cameras', with the same ramp and decay. Measured (docs/sfm.md):
+  more of a bend out in one round, mixed over two, and worse on a close orbit, so off by default;
 - the rates bound how far a camera can travel: it is rendered once per pass over the images, so
   it gets only about (iterations - warmup) / views Adam steps, each of about the rate (3e-3: about
   a degree and a half in all). A bent orbit needs more: 1e-2 (with the ramp; without it, 1e-2
@@ -73,6 +80,9 @@ class PhotometricOptions:
     rate_ramp: float = 0.25  # the pose rates rise linearly from 0 over this fraction of the pose steps
     rounds: int = 1  # times the whole refinement runs, each time a new model from the last poses
     remove_mean: bool = True  # fix the gauge by removing the mean correction after each pose step
+    orbit_modes: int = 0  # smooth corrections shared along the orbit: this many harmonics of the image order
+    closed: bool = True  # the images are a closed orbit (harmonics) rather than an arc (cosines)
+    mode_rate: float = 0.1  # their Adam rates, as a fraction of the per-camera rates
     seed: int = 0
     threads: int = 2
     device: str = "auto"  # cpu, cuda, or auto (cuda when available)
@@ -90,6 +100,10 @@ class PhotometricOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
+        if not 0 <= self.orbit_modes <= 20:
+            raise SatSplatError(f"photometric orbit_modes takes 0 to 20 harmonics, got {self.orbit_modes}")
+        if not (math.isfinite(self.mode_rate) and self.mode_rate > 0):
+            raise SatSplatError(f"photometric mode_rate must be a positive number, got {self.mode_rate}")
         if not (math.isfinite(self.rate_ramp) and 0 <= self.rate_ramp <= 1):
             raise SatSplatError(f"photometric rate_ramp must be a fraction from 0 to 1, got {self.rate_ramp}")
         if self.silhouette_weight is not None and not (math.isfinite(self.silhouette_weight)
@@ -112,15 +126,18 @@ class PhotometricOptions:
 def photometric_options(iterations: int, seed: int = 0, threads: int = -1,
                         rate: float = PhotometricOptions.rotation_lr,
                         silhouette: float | None = PhotometricOptions.silhouette_weight,
-                        rounds: int = PhotometricOptions.rounds) -> PhotometricOptions:
+                        rounds: int = PhotometricOptions.rounds, modes: int = PhotometricOptions.orbit_modes,
+                        closed: bool = True) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
-    (``--photometric-rounds``); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
+    (``--photometric-rounds``); ``modes`` the orbit modes (``--photometric-modes``, harmonics when
+    ``closed``, else cosines of the arc); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
     torch's default."""
     return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
                               rotation_lr=float(rate), translation_lr=float(rate), silhouette_weight=silhouette,
-                              rounds=int(rounds), threads=0 if threads is None or threads < 0 else int(threads))
+                              rounds=int(rounds), orbit_modes=int(modes), closed=bool(closed),
+                              threads=0 if threads is None or threads < 0 else int(threads))
 
 
 @dataclass
@@ -208,13 +225,26 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
             self.centre = torch.as_tensor(np.asarray(data.centre, np.float64), dtype=dt, device=device)
             self.extent = float(data.extent)
             self.posing = False
+            self.basis = torch.as_tensor(orbit_basis(n, opts.orbit_modes, opts.closed), dtype=dt, device=device)
+            k = self.basis.shape[1]
+            self.mw = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
+            self.mb = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
+            self.mode_opt = (torch.optim.Adam([{"params": [self.mw], "lr": 0.0, "name": "w"},
+                                               {"params": [self.mb], "lr": 0.0, "name": "b"}], lr=0.0, eps=1e-15)
+                             if k else None)
+
+        def correction(self, i: int):
+            """Camera ``i``'s correction (w, b): its own plus the orbit modes' share."""
+            if self.mode_opt is None:
+                return self.w[i], self.b[i]
+            return self.w[i] + self.basis[i] @ self.mw, self.b[i] + self.basis[i] @ self.mb
 
         def view_model(self, view):
             base = self.tr.model()
             if not self.posing:
                 return base
-            i = view.index
-            return moved_gaussians(base, self.w[i], self.b[i], self.centre, self.extent)
+            w, b = self.correction(view.index)
+            return moved_gaussians(base, w, b, self.centre, self.extent)
 
         def pose_step(self, it: int) -> None:
             if not self.posing:
@@ -224,6 +254,11 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
                 g["lr"] = mult * (opts.rotation_lr if g["name"] == "w" else opts.translation_lr)
             self.pose_opt.step()
             self.pose_opt.zero_grad(set_to_none=True)
+            if self.mode_opt is not None:
+                for g in self.mode_opt.param_groups:
+                    g["lr"] = mult * opts.mode_rate * (opts.rotation_lr if g["name"] == "w" else opts.translation_lr)
+                self.mode_opt.step()
+                self.mode_opt.zero_grad(set_to_none=True)
             if opts.remove_mean:
                 with torch.no_grad():
                     for group in (self.w, self.b):
@@ -234,10 +269,29 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
     return PoseTrainer()
 
 
+def orbit_basis(n: int, modes: int, closed: bool = True) -> np.ndarray:
+    """(n, 2 modes) smooth functions of the order ``i`` of the n (registered) images along the
+    orbit, each summing to zero over it (so they leave the mean correction alone): for a closed
+    orbit the harmonics
+    ``cos, sin(2 pi k i / n)``, k = 1..modes; for an arc the cosines ``cos(pi k (i + 1/2) / n)``,
+    k = 1..2 modes (no tie between its two ends)."""
+    if modes == 0:
+        return np.zeros((n, 0))
+    i = np.arange(n, dtype=np.float64)[:, None]
+    if closed:
+        a = 2.0 * np.pi * np.arange(1, modes + 1, dtype=np.float64)[None, :] * i / n
+        return np.concatenate([np.cos(a), np.sin(a)], axis=1)
+    return np.cos(np.pi * np.arange(1, 2 * modes + 1, dtype=np.float64)[None, :] * (i + 0.5) / n)
+
+
 def _cameras(trainer, poses: PoseSet, data) -> tuple:
+    import torch
+
     centre, extent = np.asarray(data.centre, np.float64), float(data.extent)
-    W = [w.detach().cpu().double().numpy() for w in trainer.w]
-    B = [b.detach().cpu().double().numpy() for b in trainer.b]
+    with torch.no_grad():
+        pairs = [trainer.correction(i) for i in range(len(trainer.w))]
+    W = [w.detach().cpu().double().numpy() for w, _ in pairs]
+    B = [b.detach().cpu().double().numpy() for _, b in pairs]
     return tuple(corrected_camera(c, w, b, centre, extent) for c, w, b in zip(poses.cameras, W, B))
 
 
