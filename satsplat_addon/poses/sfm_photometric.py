@@ -225,13 +225,14 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
             self.centre = torch.as_tensor(np.asarray(data.centre, np.float64), dtype=dt, device=device)
             self.extent = float(data.extent)
             self.posing = False
-            self.basis = torch.as_tensor(orbit_basis(n, opts.orbit_modes, opts.closed), dtype=dt, device=device)
-            k = self.basis.shape[1]
-            self.mw = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
-            self.mb = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
-            self.mode_opt = (torch.optim.Adam([{"params": [self.mw], "lr": 0.0, "name": "w"},
-                                               {"params": [self.mb], "lr": 0.0, "name": "b"}], lr=0.0, eps=1e-15)
-                             if k else None)
+            self.mode_opt = None
+            if opts.orbit_modes:
+                self.basis = torch.as_tensor(orbit_basis(n, opts.orbit_modes, opts.closed), dtype=dt, device=device)
+                k = self.basis.shape[1]
+                self.mw = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
+                self.mb = torch.zeros(k, 3, dtype=dt, device=device, requires_grad=True)
+                self.mode_opt = torch.optim.Adam([{"params": [self.mw], "lr": 0.0, "name": "w"},
+                                                  {"params": [self.mb], "lr": 0.0, "name": "b"}], lr=0.0, eps=1e-15)
 
         def correction(self, i: int):
             """Camera ``i``'s correction (w, b): its own plus the orbit modes' share."""
@@ -272,11 +273,8 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
 def orbit_basis(n: int, modes: int, closed: bool = True) -> np.ndarray:
     """(n, 2 modes) smooth functions of the order ``i`` of the n (registered) images along the
     orbit, each summing to zero over it (so they leave the mean correction alone): for a closed
-    orbit the harmonics
-    ``cos, sin(2 pi k i / n)``, k = 1..modes; for an arc the cosines ``cos(pi k (i + 1/2) / n)``,
-    k = 1..2 modes (no tie between its two ends)."""
-    if modes == 0:
-        return np.zeros((n, 0))
+    orbit the harmonics ``cos, sin(2 pi k i / n)``, k = 1..modes; for an arc the cosines
+    ``cos(pi k (i + 1/2) / n)``, k = 1..2 modes (no tie between its two ends); (n, 0) for none."""
     i = np.arange(n, dtype=np.float64)[:, None]
     if closed:
         a = 2.0 * np.pi * np.arange(1, modes + 1, dtype=np.float64)[None, :] * i / n
