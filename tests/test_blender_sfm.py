@@ -83,3 +83,8 @@ def test_poses_from_images_photometric_steps_reach_the_core_and_need_torch(addon
     with pytest.raises(RuntimeError, match="stopped after the options"):
         bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"))
     assert seen[-1].refine_photometric == 0
+    # Smooth Path: on by default, the CLI's default strength; off is --path-smoothing 0
+    assert seen[-1].path_smoothing == 1.0
+    with pytest.raises(RuntimeError, match="stopped after the options"):
+        bpy.ops.satsplat.sfm_poses(image_dir=str(tmp_path / "imgs"), out_dir=str(tmp_path / "o"), smooth_path=False)
+    assert seen[-1].path_smoothing == 0.0

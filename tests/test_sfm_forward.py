@@ -114,6 +114,13 @@ def test_forward_mode_crosses_a_stretch_without_three_view_tracks_and_closes_the
     C0 = np.array([c.center for c in cams])
     centre, rot = pose_errors(m.R, -np.einsum("nji,nj->ni", m.R, m.t), R0, C0)
     assert np.median(centre) < 1.0 and centre.max() < 3.0, (np.median(centre), centre.max())
+    # the smooth-path prior (on by default) is what places the weak stretch: without it the worst frame
+    # is more than twice as far off (measured 1.40 % against 0.47 %, 0.46 deg against 0.30 deg)
+    assert m.log["path_prior"]["strength"] == 1.0 and m.log["path_prior"]["windows"] == n
+    m0 = map_orbit(track, frame, xy, K, n, 320, 240, window=5, smooth=0.0)
+    assert m0.registered.all() and m0.log["path_prior"] == {}
+    centre0, rot0 = pose_errors(m0.R, -np.einsum("nji,nj->ni", m0.R, m0.t), R0, C0)
+    assert centre.max() < 0.5 * centre0.max() and rot.max() < 0.8 * rot0.max(), (centre0.max(), rot0.max())
     # without the forward mode the fronts meet in the weak stretch and it stays unregistered
     m2 = map_orbit(track, frame, xy, K, n, 320, 240, window=5, forward=False)
     assert not m2.registered.all() and not m2.log["loop_closure"].get("closed")

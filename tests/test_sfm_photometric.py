@@ -252,6 +252,8 @@ def test_the_report_says_the_refinement_ran_and_the_errors_before():
             in rep.summary())
     rep.photometric.update(modes=3)
     assert "900 steps x 2 rounds, 3 orbit modes at rate 0.01, silhouette weight 1 through" in rep.summary()
+    rep.photometric.update(modes=0, smooth_frames=2.0)
+    assert "900 steps x 2 rounds, corrections smoothed over 2 frames at rate 0.01" in rep.summary()
 
 
 def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
@@ -331,17 +333,19 @@ def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path,
     base = ["sfm", "--images", str(tmp_path), "--out", str(tmp_path / "o"), "--refine-photometric", "30"]
     opts = options_from_args(build_parser().parse_args(base))
     assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds,
-            opts.photometric_modes) == (1e-2, 1.0, 1, 0)
+            opts.photometric_modes, opts.photometric_smooth) == (1e-2, 1.0, 1, 0, None)
     opts = options_from_args(build_parser().parse_args(base + ["--photometric-rate", "0.003",
                                                                "--photometric-silhouette", "0.5",
                                                                "--photometric-rounds", "2",
-                                                               "--photometric-modes", "3", "--open"]))
+                                                               "--photometric-modes", "3", "--open",
+                                                               "--photometric-smooth", "0"]))
     assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds,
-            opts.photometric_modes) == (0.003, 0.5, 2, 3)
-    popts = photometric_options(30, modes=opts.photometric_modes, closed=opts.closed)
-    assert (popts.orbit_modes, popts.closed) == (3, False)
+            opts.photometric_modes, opts.photometric_smooth) == (0.003, 0.5, 2, 3, 0.0)
+    popts = photometric_options(30, modes=opts.photometric_modes, closed=opts.closed, smooth=opts.photometric_smooth)
+    assert (popts.orbit_modes, popts.closed, popts.smooth_frames) == (3, False, 0.0)
     for bad in ({"photometric_rate": 0.0}, {"photometric_rate": 0.5}, {"photometric_silhouette": -1.0},
-                {"photometric_rounds": 0}, {"photometric_modes": -1}, {"photometric_modes": 21}):
+                {"photometric_rounds": 0}, {"photometric_modes": -1}, {"photometric_modes": 21},
+                {"photometric_smooth": -1.0}, {"photometric_smooth": 51.0}):
         with pytest.raises(SatSplatError, match="--photometric-"):
             SfmOptions(**bad).check()
     capsys.readouterr()

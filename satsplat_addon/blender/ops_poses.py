@@ -86,6 +86,7 @@ def sfm_options(op):
     intr = read_intrinsics(bpy.path.abspath(op.intrinsics_path)) if op.intrinsics_path else None
     priors = bpy.path.abspath(op.priors_path) if op.priors_path else None
     return SfmOptions(intrinsics=intr, upscale=op.upscale, priors=priors, refine_photometric=op.refine_photometric,
+                      path_smoothing=SfmOptions.path_smoothing if op.smooth_path else 0.0,
                       **(BENT_ORBIT if op.photometric_bent else {}))
 
 
@@ -131,6 +132,10 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                            description="find features on copies enlarged this much")
     priors_path: StringProperty(name="Pose Priors", subtype="FILE_PATH", default="",
                                 description="CSV name,x,y,z,sigma or JSON: nominal camera positions in metres")
+    smooth_path: BoolProperty(name="Smooth Path", default=True,
+                              description="with known intrinsics: hold the camera path smooth where few features "
+                                          "link two frames (satsplat sfm --path-smoothing); off for images taken "
+                                          "at irregular intervals")
     refine_photometric: IntProperty(name="Photometric Steps", default=0, min=0, soft_max=6000, max=1_000_000,
                                     description="then refine the poses through a 3DGS model of the images, this many "
                                                 "training steps (0: off; 2000 take 2-4 minutes on 2 CPU cores, "

@@ -61,6 +61,10 @@ def register(sub) -> None:
                         "filtering (the orbit mapper: 2 px while growing, 1 px at the end)")
     g.add_argument("--min-inliers", type=integer(3, 100_000, "inliers"), default=d.min_inliers,
                    help="2D-3D inliers to register an image (default: 10 orbit mapper, 15 incremental)")
+    g.add_argument("--path-smoothing", type=number(0.0, 100.0), default=d.path_smoothing, metavar="S",
+                   help="orbit mapper: hold the camera path smooth in every bundle adjustment, with this strength "
+                        "(default 1; 0: off). It assumes frames taken at a steady rate along a smooth trajectory; "
+                        "turn it off for images taken at irregular intervals (see docs/sfm.md)")
     g.add_argument("--patch-rounds", type=integer(0, 10, "rounds"), default=d.patch_rounds,
                    help="orbit mapper: re-locate every observation against one reference observation of its track "
                         "(a patch warped by the model's homography) and refine again, this many times (default 0: "
@@ -90,6 +94,10 @@ def register(sub) -> None:
                                      "along the orbit (harmonics of the image order; default 0: none; on two bent "
                                      "orbits 3 lowered the errors of one round, mixed over two, and it costs a "
                                      "close orbit accuracy: see docs/sfm.md)")
+    g.add_argument("--photometric-smooth", type=number(0.0, 50.0), default=d.photometric_smooth,
+                   metavar="FRAMES", help="--refine-photometric: after each round, smooth the cameras' corrections "
+                                          "along the orbit (a Gaussian of this many frames; 0: off; default 2 after "
+                                          "the orbit mapper's smooth path, else 0: see docs/sfm.md)")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")
@@ -124,10 +132,11 @@ def options_from_args(args):
                       gamma=args.gamma, background=args.background, max_features=args.max_features,
                       peak_threshold=args.peak_threshold, overlap=args.overlap, pixel_error=args.pixel_error,
                       mapper=args.mapper, min_inliers=args.min_inliers, priors=args.priors, threads=args.threads,
-                      seed=args.seed, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference,
+                      seed=args.seed, path_smoothing=args.path_smoothing, patch_rounds=args.patch_rounds, patch_reference=args.patch_reference,
                       refine_photometric=args.refine_photometric, photometric_rate=args.photometric_rate,
                       photometric_silhouette=args.photometric_silhouette,
-                      photometric_rounds=args.photometric_rounds, photometric_modes=args.photometric_modes)
+                      photometric_rounds=args.photometric_rounds, photometric_modes=args.photometric_modes,
+                      photometric_smooth=args.photometric_smooth)
 
 
 def run(args) -> int:

@@ -113,6 +113,7 @@ class SfmOptions:
     priors: str | None = None  # pose-prior file
     threads: int = -1
     seed: int = 0
+    path_smoothing: float = 1.0  # orbit mapper: strength of the smooth-path prior in its adjustments (0: off)
     patch_rounds: int = 0  # orbit mapper: rounds of reference-patch re-location after the model (0: off)
     patch_reference: str = "central"  # which observation of a track the others are matched against
     refine_photometric: int = 0  # steps of photometric pose refinement through a 3DGS model (0: off)
@@ -120,6 +121,7 @@ class SfmOptions:
     photometric_silhouette: float | None = PhotometricOptions.silhouette_weight  # None: the trainer's own
     photometric_rounds: int = 1  # its rounds, each a new model from the last round's poses
     photometric_modes: int = 0  # its smooth corrections shared along the orbit (harmonics; 0: none)
+    photometric_smooth: float | None = None  # its corrections smoothed along the orbit (frames; None: auto)
     extra: dict = field(default_factory=dict)
 
     def check(self) -> None:
@@ -140,6 +142,8 @@ class SfmOptions:
         if self.mapper == "orbit" and self.intrinsics is None:
             raise SatSplatError("--mapper orbit needs the camera's intrinsics (--intrinsics FILE, --camera-params "
                                 "fx,fy,cx,cy or --focal F); without them use --mapper incremental")
+        if not (math.isfinite(self.path_smoothing) and 0 <= self.path_smoothing <= 100):
+            raise SatSplatError(f"--path-smoothing must be between 0 (off) and 100, got {self.path_smoothing}")
         if self.patch_rounds < 0:
             raise SatSplatError(f"--patch-rounds must be 0 or more, got {self.patch_rounds}")
         if self.patch_rounds and self.upscale != 1:
@@ -162,9 +166,22 @@ class SfmOptions:
             raise SatSplatError(f"--photometric-rounds must be between 1 and 20, got {self.photometric_rounds}")
         if not 0 <= self.photometric_modes <= 20:
             raise SatSplatError(f"--photometric-modes must be between 0 and 20, got {self.photometric_modes}")
+        if self.photometric_smooth is not None and not (math.isfinite(self.photometric_smooth)
+                                                        and 0 <= self.photometric_smooth <= 50):
+            raise SatSplatError(f"--photometric-smooth must be between 0 (off) and 50 frames, got "
+                                f"{self.photometric_smooth}")
         if self.mapper == "orbit" and self.refine_intrinsics:
             raise SatSplatError("--mapper orbit holds the intrinsics fixed: --refine-intrinsics goes with --mapper "
                                 "incremental or global")
+
+    def resolved_photometric_smooth(self) -> float:
+        """``photometric_smooth``, or when None: ``SMOOTH_AFTER_PATH_PRIOR`` frames after the orbit mapper's
+        smooth-path prior (whose errors are smooth along the orbit), else 0 (off)."""
+        from .sfm_photometric import SMOOTH_AFTER_PATH_PRIOR
+
+        if self.photometric_smooth is not None:
+            return float(self.photometric_smooth)
+        return SMOOTH_AFTER_PATH_PRIOR if self.resolved_mapper() == "orbit" and self.path_smoothing > 0 else 0.0
 
     def resolved_mapper(self) -> str:
         if self.mapper != "auto":
@@ -467,7 +484,8 @@ def _map_orbit(obs, names, intr, width: int, height: int, opts: SfmOptions, imag
         raise SatSplatError("structure from motion found no features to track (images of empty space?)", images)
     K = np.array(intr.K)
     model = map_orbit(track, frame, xy, K, len(names), width, height, closed=opts.closed,
-                      min_inliers=opts.min_inliers or 10, window=opts.window, whiten=whiten)
+                      min_inliers=opts.min_inliers or 10, window=opts.window, whiten=whiten,
+                      smooth=opts.path_smoothing)
     if model.registered.sum() < 3:
         raise SatSplatError(f"structure from motion registered only {int(model.registered.sum())} images together: "
                             "too few matches between neighbouring frames", images)
@@ -488,7 +506,8 @@ def _patch_rounds(model, obs, grays, intr, width: int, height: int, opts: SfmOpt
                                              reference=opts.patch_reference)
         whiten = edge_whitening(grays, frame, xy - 0.5)
         model = refine_orbit(model, track, frame, xy, K, len(grays), width, height,
-                             min_inliers=opts.min_inliers or 10, whiten=whiten)
+                             min_inliers=opts.min_inliers or 10, whiten=whiten, smooth=opts.path_smoothing,
+                             closed=opts.closed)
         moved = int(done.sum())
     model.log["patch_rounds"] = {"rounds": opts.patch_rounds, "reference": opts.patch_reference,
                                  "relocated": moved}
@@ -551,13 +570,14 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
             before = None
     popts = photometric_options(opts.refine_photometric, seed=opts.seed, threads=opts.threads,
                                 rate=opts.photometric_rate, silhouette=opts.photometric_silhouette,
-                                rounds=opts.photometric_rounds, modes=opts.photometric_modes, closed=opts.closed)
+                                rounds=opts.photometric_rounds, modes=opts.photometric_modes, closed=opts.closed,
+                                smooth=opts.resolved_photometric_smooth())
     res = refine_poses(result.poses, options=popts, progress=progress)
     poses = result.poses
     write_colmap_text(out / "sparse" / "0", res.cameras, poses.points_xyz, poses.points_rgb)
     write_transforms_json(out / "transforms.json", res.cameras)
     info = {"iterations": popts.iterations, "warmup": popts.warmup, "rounds": popts.rounds, "rate": popts.rotation_lr,
-            "modes": popts.orbit_modes,
+            "modes": popts.orbit_modes, "smooth_frames": popts.smooth_frames,
             "rate_ramp": popts.rate_ramp, "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
             "gaussians": res.log["gaussians"],
             "correction_deg_median": res.log["correction_deg_median"],
@@ -645,12 +665,15 @@ def _settings(opts: SfmOptions, intr: Intrinsics | None, refine: bool, mapper: s
     d["intrinsics_source"] = None if intr is None else intr.source
     d["refine_intrinsics"] = refine
     d["mapper_used"] = mapper
+    if mapper == "orbit":
+        d["path_smoothing"] = opts.path_smoothing
     d["refine_photometric"] = opts.refine_photometric
     if opts.refine_photometric:
         d["photometric_rate"] = opts.photometric_rate
         d["photometric_silhouette"] = opts.photometric_silhouette
         d["photometric_rounds"] = opts.photometric_rounds
         d["photometric_modes"] = opts.photometric_modes
+        d["photometric_smooth"] = opts.resolved_photometric_smooth()
     return d
 
 

@@ -136,7 +136,8 @@ def so3_log(R: np.ndarray) -> np.ndarray:
 def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, cam: np.ndarray, pt: np.ndarray,
                   xy: np.ndarray, *, loss_scale: float = 1.0, iterations: int = 20, fixed=(),
                   tolerance: float = 1e-6, whiten: np.ndarray | None = None,
-                  prior: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+                  prior: tuple | None = None, smooth: tuple | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Refine rotations ``R`` (n, 3, 3), centres ``C`` (n, 3) and points ``X`` (p, 3) from observations
     ``xy`` of point ``pt`` in camera ``cam``; returns new arrays and a summary (cost before / after,
     iterations). Cameras without observations, and those in ``fixed``, stay where they are.
@@ -145,8 +146,14 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     isotropic 1 px error; see :func:`edge_whitening`); None: the identity for all.
     ``prior`` ``(cameras, R0, C0, sigma_rad, sigma_centre)``: a Gaussian prior on those (free) cameras'
     poses, ``0.5 |log(R R0^T)|^2 / sigma_rad^2 + 0.5 |C - C0|^2 / sigma_centre^2`` added to the cost
-    (in the pixel cost's units: a prior of sigma_rad counts like a 1 px residual)."""
+    (in the pixel cost's units: a prior of sigma_rad counts like a 1 px residual).
+    ``smooth`` ``(windows, times, sigma_step, sigma_rad)``: the smoothness prior of :mod:`.sfm_smooth`
+    on the path through the cameras' windows (m, 4) of consecutive frames at positions ``times``
+    (m, 4) along the orbit (:func:`.sfm_smooth.orbit_windows`), ``0.5 |r|^2`` added to the cost in
+    the same units (a third difference of ``sigma_step`` steps, or ``sigma_rad``, counts like a 1 px
+    residual)."""
     from . import geometry_kernels as gk
+    from .sfm_smooth import smooth_jacobian, smooth_residuals
 
     R, C, X = R.copy(), C.copy(), X.copy()
     Wr = None if whiten is None else np.asarray(whiten, np.float64)
@@ -191,11 +198,20 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     def prior_residual(R, C):
         return np.concatenate([so3_log(R[pc] @ np.swapaxes(R0, 1, 2)), C[pc] - C0], 1)
 
+    if smooth is not None:
+        sw, st, sig_step, sig_rot = smooth
+        sw, st = np.atleast_2d(np.asarray(sw, np.int64)), np.atleast_2d(np.asarray(st, np.float64))
+        if not len(sw):
+            smooth = None
+        cols = (6 * np.nonzero(free)[0][:, None] + np.arange(6)).ravel()
+
     def cost(R, C, X):
         r, xc = residual(R, C, X)
         c = 0.5 * s2 * np.log1p((r ** 2).sum(1) / s2).sum() + 1e6 * (xc[:, 2] <= 1e-12).sum()
         if prior is not None and len(pc):
             c += 0.5 * (prior_residual(R, C) ** 2 * prior_w).sum()
+        if smooth is not None:
+            c += 0.5 * (smooth_residuals(R, C, sw, st, sig_step, sig_rot) ** 2).sum()
         return c
 
     cur = cost(R, C, X)
@@ -207,9 +223,16 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
         if prior is not None and len(pc):
             U[fid[pc]] += np.diag(prior_w)
             gc[fid[pc]] += prior_residual(R, C) * prior_w
+        if smooth is not None:
+            rs, Js = smooth_jacobian(R, C, sw, st, sig_step, sig_rot)
+            Js = Js[:, cols]
+            Hs, gs = Js.T @ Js, Js.T @ rs
         improved = False
         for _ in range(10):
             S, rhs, Vi = gk.reduced_system(V, gp, U, gc, Wb, lam, pt_start, by_pt, by_pt_fid, nf)
+            if smooth is not None:
+                S += Hs
+                rhs -= gs
             if nf:
                 try:
                     dcf = np.linalg.solve(S, rhs).reshape(nf, 6)

@@ -21,6 +21,11 @@ mapper uses the order of the frames:
 4. **Refinement**: every observation re-admitted, re-triangulated and bundle-adjusted at 2 and
    then 1 px (Cauchy loss, 1 px scale); frames left with fewer than ``min_inliers`` inliers are
    dropped (listed as unregistered rather than placed badly).
+
+Every bundle adjustment, while the chain grows and in the refinement, also holds the camera path
+smooth (``smooth``, :mod:`.sfm_smooth`: the path's third differences over four consecutive frames),
+so that where few tracks link two frames the step between them follows its neighbours' instead of
+leaving a kink.
 5. **Other seeds**: when frames stay unregistered or a closed orbit stays open, up to
    ``attempts`` seeds in other stretches of the orbit are tried and the model with the most
    registered frames (then inlier observations) kept. Growth across weak frames is sensitive to
@@ -43,6 +48,7 @@ import numpy as np
 
 from ..errors import SatSplatError
 from .sfm_geometry import bundle_adjust, centres, reprojection_errors, triangulate
+from .sfm_smooth import orbit_windows, path_sigmas
 
 GROW_PX = 2.0  # inlier threshold while the model grows (px at the input size)
 FINAL_PX = (2.0, 1.0)  # refinement schedule
@@ -63,7 +69,7 @@ class OrbitModel:
 
 
 class _State:
-    def __init__(self, K, n, track, frame, xy, width, height, whiten=None):
+    def __init__(self, K, n, track, frame, xy, width, height, whiten=None, smooth: float = 0.0, closed: bool = True):
         import pycolmap
 
         self.K, self.n = np.asarray(K, np.float64), int(n)
@@ -78,6 +84,9 @@ class _State:
         self.cam = pycolmap.Camera.create_from_model_name(1, "PINHOLE", float(K[0, 0]), int(width), int(height))
         self.cam.params = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], np.float64)
         self.by_frame = [np.nonzero(frame == f)[0] for f in range(self.n)]
+        self.smooth, self.closed = float(smooth), bool(closed)
+        self.seam: int | None = None  # a closed orbit's chain end while its loop is not closed (no prior across)
+        self.path_prior: dict = {}
 
     def copy(self) -> "_State":
         import copy
@@ -120,6 +129,13 @@ class _State:
             fixed = np.nonzero(~var)[0].tolist()
         else:
             fixed = [int(np.nonzero(self.reg)[0][0])]
+        sm = None
+        if self.smooth > 0:
+            w, times = orbit_windows(self.reg, self.closed, seam=self.seam)
+            if len(w):
+                sm = (w, times, *path_sigmas(self.R, w, times, self.smooth))
+                self.path_prior = {"strength": self.smooth, "windows": int(len(w)), "sigma_step": round(sm[2], 4),
+                                   "sigma_deg": round(float(np.degrees(sm[3])), 4)}
         idx = np.nonzero(use)[0]
         cnt = np.bincount(self.track[idx], minlength=self.T)
         idx = idx[cnt[self.track[idx]] >= 2]
@@ -128,7 +144,7 @@ class _State:
         ut, pt = np.unique(self.track[idx], return_inverse=True)
         R, C, X, _ = bundle_adjust(self.K, self.R, centres(self.R, self.t), self.X[ut], self.frame[idx], pt,
                                    self.xy[idx], iterations=iterations, fixed=fixed,
-                                   whiten=None if self.W is None else self.W[idx], prior=prior)
+                                   whiten=None if self.W is None else self.W[idx], prior=prior, smooth=sm)
         self.R, self.t = R, -np.einsum("nij,nj->ni", R, C)
         self.X[ut] = X
 
@@ -387,7 +403,7 @@ def _close_loop(st: _State, chain: list[int], k: int, passes: int = 4, weighted:
 def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int, width: int, height: int,
               *, closed: bool = True, min_inliers: int = 10, skip: int = 3, local: int = 6, closure_frames: int = 10,
               window: int = 8, attempts: int = 3, whiten: np.ndarray | None = None,
-              forward: bool = True) -> OrbitModel:
+              forward: bool = True, smooth: float = 1.0) -> OrbitModel:
     """Register the ``n`` frames of an ordered orbit from track observations (module docstring).
 
     When the first seed leaves frames unregistered or a closed orbit unclosed, up to ``attempts``
@@ -395,11 +411,15 @@ def map_orbit(track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarra
     (then the most inlier observations) is kept: where the growth has to cross weak frames, where
     it starts decides how far it bends. When none closed the loop of a closed orbit (``forward``),
     the best seed grows once more forward only (:func:`_grow`'s ``forward_only``), and that model is
-    kept when it has more registered frames (or as many and more inlier observations)."""
+    kept when it has more registered frames (or as many and more inlier observations).
+
+    ``smooth``: the strength of the smoothness prior on the camera path (:mod:`.sfm_smooth`) in every
+    bundle adjustment, while the chain grows and in the refinement (0: none). It assumes the frames
+    were taken at a steady rate along a smooth trajectory."""
     import time
 
     t0 = time.time()
-    seeds = _seeds(_State(K, n, track, frame, xy, width, height, whiten), closed)
+    seeds = _seeds(_State(K, n, track, frame, xy, width, height, whiten, smooth=smooth, closed=closed), closed)
     tried, best = [], None
     for nseed, a, b, st in seeds:
         if len(tried) >= attempts:
@@ -446,6 +466,7 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
     st.triangulate(GROW_PX)
     order = [a, b]
     lo, hi = a, b
+    st.seam = hi if closed else None
     forward, last_global = True, 2
     fallbacks, predictions = [], []
     while st.reg.sum() < n:
@@ -479,6 +500,7 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
             hi = f
         elif f in behind:
             lo, forward = f, False
+        st.seam = hi if closed else None
         order.append(f)
         st.triangulate(GROW_PX)
         st.adjust(frames=order[-local:], iterations=10)
@@ -496,11 +518,14 @@ def _grow(st: _State, a: int, b: int, nseed: int, n: int, *, closed: bool, min_i
     closure = {"closed": False, "reason": "open orbit" if not closed else "not registered all round"}
     if closed and len(chain) >= 2 * closure_frames and _steps(n, chain[-1], chain[0]) <= window:
         closure = _close_loop(st, chain, closure_frames, weighted=forward_only)
+        if closure.get("closed"):
+            st.seam = None
     dropped = _refine(st, min_inliers)
     log = {"seed": [a, b], "seed_points": nseed, "mode": "forward" if forward_only else "both ways",
            "order": [int(f) for f in order], "relative_registrations": fallbacks,
            "predicted_registrations": predictions,
-           "dropped": dropped, "loop_closure": closure, "grow_seconds": round(grown_s, 1),
+           "dropped": dropped, "loop_closure": closure, "seam": st.seam, "path_prior": dict(st.path_prior),
+           "grow_seconds": round(grown_s, 1),
            "seconds": round(time.time() - t0, 1)}
     return OrbitModel(st.R, st.t, st.reg.copy(), st.X, st.tri.copy(), st.inl.copy(), log)
 
@@ -565,12 +590,15 @@ def _refine(st: _State, min_inliers: int) -> list[int]:
 
 
 def refine_orbit(model: OrbitModel, track: np.ndarray, frame: np.ndarray, xy: np.ndarray, K: np.ndarray, n: int,
-                 width: int, height: int, *, min_inliers: int = 10, whiten: np.ndarray | None = None) -> OrbitModel:
+                 width: int, height: int, *, min_inliers: int = 10, whiten: np.ndarray | None = None,
+                 smooth: float = 1.0, closed: bool = True) -> OrbitModel:
     """The mapper's final schedule again, from ``model``'s poses, on new observations ``xy`` of the same
     tracks (COLMAP pixels; e.g. re-located by :func:`.sfm_tracks.reference_patch_positions`)."""
-    st = _State(K, n, track, frame, xy, width, height, whiten)
+    st = _State(K, n, track, frame, xy, width, height, whiten, smooth=smooth, closed=closed)
     st.R, st.t, st.reg = model.R.copy(), model.t.copy(), model.registered.copy()
+    st.seam = model.log.get("seam")
     dropped = _refine(st, min_inliers)
     log = dict(model.log)
     log["dropped"] = sorted(set(log.get("dropped", [])) | set(dropped))
+    log["path_prior"] = dict(st.path_prior)
     return OrbitModel(st.R, st.t, st.reg.copy(), st.X, st.tri.copy(), st.inl.copy(), log)

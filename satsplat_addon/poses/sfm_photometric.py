@@ -83,6 +83,7 @@ class PhotometricOptions:
     orbit_modes: int = 0  # smooth corrections shared along the orbit: this many harmonics of the image order
     closed: bool = True  # the images are a closed orbit (harmonics) rather than an arc (cosines)
     mode_rate: float = 0.1  # their Adam rates, as a fraction of the per-camera rates
+    smooth_frames: float = 0.0  # after each round, the corrections smoothed along the orbit (Gaussian sigma, frames)
     seed: int = 0
     threads: int = 2
     device: str = "auto"  # cpu, cuda, or auto (cuda when available)
@@ -102,6 +103,8 @@ class PhotometricOptions:
                 raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
         if not 0 <= self.orbit_modes <= 20:
             raise SatSplatError(f"photometric orbit_modes takes 0 to 20 harmonics, got {self.orbit_modes}")
+        if not (math.isfinite(self.smooth_frames) and 0 <= self.smooth_frames <= 50):
+            raise SatSplatError(f"photometric smooth_frames must be 0 (off) to 50 frames, got {self.smooth_frames}")
         if not (math.isfinite(self.mode_rate) and self.mode_rate > 0):
             raise SatSplatError(f"photometric mode_rate must be a positive number, got {self.mode_rate}")
         if not (math.isfinite(self.rate_ramp) and 0 <= self.rate_ramp <= 1):
@@ -123,21 +126,42 @@ class PhotometricOptions:
         return TrainConfig.from_json({}, **{**base, **self.train})
 
 
+# satsplat sfm's smoothing of the corrections (frames) when the orbit mapper held its path smooth: its
+# errors are then smooth along the orbit, and a correction that jumps from frame to frame is noise
+SMOOTH_AFTER_PATH_PRIOR = 2.0
+
+
 def photometric_options(iterations: int, seed: int = 0, threads: int = -1,
                         rate: float = PhotometricOptions.rotation_lr,
                         silhouette: float | None = PhotometricOptions.silhouette_weight,
                         rounds: int = PhotometricOptions.rounds, modes: int = PhotometricOptions.orbit_modes,
-                        closed: bool = True) -> PhotometricOptions:
+                        closed: bool = True, smooth: float = PhotometricOptions.smooth_frames) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
     (``--photometric-rounds``); ``modes`` the orbit modes (``--photometric-modes``, harmonics when
-    ``closed``, else cosines of the arc); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
+    ``closed``, else cosines of the arc); ``smooth`` the corrections' smoothing along the orbit
+    (``--photometric-smooth``, frames; 0: off); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
     torch's default."""
     return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
                               rotation_lr=float(rate), translation_lr=float(rate), silhouette_weight=silhouette,
                               rounds=int(rounds), orbit_modes=int(modes), closed=bool(closed),
+                              smooth_frames=float(smooth),
                               threads=0 if threads is None or threads < 0 else int(threads))
+
+
+def _smoothed(before, after, opts: PhotometricOptions) -> tuple:
+    """A round's cameras with their corrections smoothed along the orbit (``opts.smooth_frames``), the
+    cameras taken in the order of their image names (the orbit's order) and returned in theirs."""
+    from .sfm_smooth import smooth_corrections
+
+    order = sorted(range(len(after)), key=lambda i: after[i].name)
+    got = smooth_corrections([before[i] for i in order], [after[i] for i in order], opts.smooth_frames,
+                             opts.closed)
+    out = list(after)
+    for j, i in enumerate(order):
+        out[i] = got[j]
+    return tuple(out)
 
 
 @dataclass
@@ -345,6 +369,7 @@ def refine_poses(poses: PoseSet, image_dir=None, options: PhotometricOptions | N
         for r in range(opts.rounds):
             cams, round_losses, n, data = _round(current, image_dir, opts, cfg, device, r * opts.iterations, total,
                                                  progress, monitor, monitor_every)
+            cams = _smoothed(current.cameras, cams, opts)
             losses += round_losses
             rounds.append({"round": r + 1, "gaussians": n, "elapsed_s": round(time.perf_counter() - t0, 1)})
             current = PoseSet(cams, poses.source, current.image_dir, poses.points_xyz, poses.points_rgb)
