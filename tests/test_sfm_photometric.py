@@ -265,7 +265,7 @@ def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
 
     loop = {"closed": True, "common_tracks": 40, "inliers": 14, "scale": 1.003, "rotation_deg": 1.08}
     assert "loop closed on only 14 inlier tracks" in summary({"loop_closure": loop})
-    assert "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend" in summary({"loop_closure": loop})
+    assert "--refine-photometric 2000 reduces such a bend" in summary({"loop_closure": loop})
     strong = dict(loop, common_tracks=716, inliers=445)
     assert "note:" not in summary({"loop_closure": strong})
     assert "placed by constant motion, so the orbit may be bent" in summary(
@@ -273,7 +273,7 @@ def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
     ran = {"iterations": 3000, "warmup": 1000, "seconds": 300.0, "gaussians": 40000, "correction_deg_median": 1.0,
            "correction_deg_max": 3.0}
     # refined in one round: a second one is suggested; in two, nothing more
-    assert "a second round (--photometric-rounds 2) takes out more" in summary({"loop_closure": loop}, ran)
+    assert "a second round (--photometric-rounds 2) may take out more" in summary({"loop_closure": loop}, ran)
     assert "note:" not in summary({"loop_closure": loop}, dict(ran, rounds=2))
     assert "note:" not in summary({"loop_closure": strong}, ran)
 

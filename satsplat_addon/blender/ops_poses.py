@@ -138,8 +138,9 @@ class SATSPLAT_OT_sfm_poses(bpy.types.Operator):
                                           "at irregular intervals")
     refine_photometric: IntProperty(name="Photometric Steps", default=0, min=0, soft_max=6000, max=1_000_000,
                                     description="then refine the poses through a 3DGS model of the images, this many "
-                                                "training steps (0: off; 2000 take 2-4 minutes on 2 CPU cores, "
-                                                "3000 half as long again; needs torch)")
+                                                "training steps (0: off; 1000 take 1-2 minutes on 2 CPU cores "
+                                                "and met every accuracy bar of the default scene, 2000 twice as "
+                                                "long; needs torch)")
     photometric_bent: BoolProperty(name="Bent Orbit", default=False,
                                    description="with Photometric Steps: two rounds, each with a new model "
                                                "(twice the time), for an orbit whose loop closed weakly (the "

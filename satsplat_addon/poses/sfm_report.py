@@ -135,10 +135,10 @@ class SfmReport:
         if (weak or predicted) and (not self.photometric or self.photometric.get("rounds", 1) < 2):
             why = (f"the loop closed on only {closure['inliers']} inlier tracks" if weak
                    else "some frames were placed by constant motion")
-            how = ("a second round (--photometric-rounds 2) takes out more of it" if self.photometric else
-                   "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend")
-            lines.append(f"note: {why}, so the orbit may be bent by a few % of its size; {how} "
-                         "(about 11 min on a CPU; docs/sfm.md)")
+            how = ("a second round (--photometric-rounds 2) may take out more of it (as long again)"
+                   if self.photometric else "--refine-photometric 2000 reduces such a bend (minutes on a CPU)")
+            lines.append(f"note: {why}, so the orbit may be bent by a percent or more of its size; {how}; "
+                         "docs/sfm.md")
         ph = self.photometric
         if ph:
             how = f" x {ph['rounds']} rounds" if ph.get("rounds", 1) > 1 else ""
