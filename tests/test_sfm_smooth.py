@@ -1,8 +1,10 @@
 """The orbit path's smoothness prior (``poses.sfm_smooth``) against independent references: central
-finite differences of its residuals (float64), the third divided difference of polynomials written
-out, a constant angular velocity, a similarity of the whole model; the windows enumerated by hand;
-and in the bundle adjustment, a camera its observations hardly place pulled back to a smooth path
-while a well-observed orbit stays where its observations put it."""
+finite differences of its residuals (float64), the divided differences of polynomials written out,
+a constant angular velocity, a similarity of the whole model, scipy's rotation vectors; the windows
+enumerated by hand; in the bundle adjustment, a camera its observations hardly place pulled back to
+a smooth path while a well-observed orbit stays where its observations put it; the CLI flag; and the
+smoothing of a refinement's corrections against its Gaussian weights written out and a filter's
+response to a harmonic."""
 
 import numpy as np
 import pytest

@@ -148,9 +148,9 @@ def bundle_adjust(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray, ca
     poses, ``0.5 |log(R R0^T)|^2 / sigma_rad^2 + 0.5 |C - C0|^2 / sigma_centre^2`` added to the cost
     (in the pixel cost's units: a prior of sigma_rad counts like a 1 px residual).
     ``smooth`` ``(windows, times, sigma_step, sigma_rad)``: the smoothness prior of :mod:`.sfm_smooth`
-    on the path through the cameras' windows (m, 4) of consecutive frames at positions ``times``
-    (m, 4) along the orbit (:func:`.sfm_smooth.orbit_windows`), ``0.5 |r|^2`` added to the cost in
-    the same units (a third difference of ``sigma_step`` steps, or ``sigma_rad``, counts like a 1 px
+    on the path through the cameras' windows (m, q) of consecutive frames at positions ``times``
+    (m, q) along the orbit (:func:`.sfm_smooth.orbit_windows`), ``0.5 |r|^2`` added to the cost in
+    the same units (a difference of ``sigma_step`` steps, or ``sigma_rad``, counts like a 1 px
     residual)."""
     from . import geometry_kernels as gk
     from .sfm_smooth import smooth_jacobian, smooth_residuals

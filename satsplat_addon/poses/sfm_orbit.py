@@ -21,11 +21,6 @@ mapper uses the order of the frames:
 4. **Refinement**: every observation re-admitted, re-triangulated and bundle-adjusted at 2 and
    then 1 px (Cauchy loss, 1 px scale); frames left with fewer than ``min_inliers`` inliers are
    dropped (listed as unregistered rather than placed badly).
-
-Every bundle adjustment, while the chain grows and in the refinement, also holds the camera path
-smooth (``smooth``, :mod:`.sfm_smooth`: the path's third differences over four consecutive frames),
-so that where few tracks link two frames the step between them follows its neighbours' instead of
-leaving a kink.
 5. **Other seeds**: when frames stay unregistered or a closed orbit stays open, up to
    ``attempts`` seeds in other stretches of the orbit are tried and the model with the most
    registered frames (then inlier observations) kept. Growth across weak frames is sensitive to
@@ -36,6 +31,11 @@ leaving a kink.
    last frames are placed by the chain itself, frames PnP cannot place predicted by constant
    motion (:meth:`_State.predicted`), the loop closed in the seed's stretch with the drift spread
    by the weakness of the links; kept when it registers more frames.
+
+Every bundle adjustment, while the chain grows and in the refinement, also holds the camera path
+smooth (``smooth``, :mod:`.sfm_smooth`: the path's fifth differences over six consecutive frames,
+none across the open end of a chain whose loop is not closed), so that where few tracks link two
+frames the step between them follows its neighbours' instead of leaving a kink.
 
 The bundle adjustment and triangulation are :mod:`.sfm_geometry`'s. Pixels in the COLMAP convention.
 """

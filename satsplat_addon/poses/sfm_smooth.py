@@ -67,7 +67,7 @@ def so3_left_jacobian_inv(w: np.ndarray) -> np.ndarray:
 # difference of the relative rotations) of SIGMA_TURN * delta^5 radians, as a smooth path's differences
 # scale with its sampling. At the measured orbits' 6.4 deg a frame: 0.022 step and 0.022 deg, 1.6
 # times what their true paths (a rate varying by 2x within the orbit) have; a kink where few tracks
-# link two frames has 300-3000 times that. Chosen over third and seventh differences and over 1 and
+# link two frames has 300-3000 times that. Chosen over third, fourth and sixth differences and over 1 and
 # 2.5 times the true paths' widths on the four orbits of docs/sfm.md.
 SIZE = 6  # frames in a window: fifth differences
 SPAN = 7  # a window spans at most this many frames (steps over one unregistered frame)
