@@ -135,19 +135,31 @@ def _scale(C, windows, times):
     return np.sqrt(np.mean(((C[b] - C[a]) ** 2).sum(1) / dt ** 2)), dt
 
 
+def _rotation_steps(R, windows, times):
+    """Per step of the windows: the relative rotation ``Q = R_y R_x^T``, its rotation vector, and the
+    weight of the step's velocity in the rotation difference (``wr``, (m, q - 1))."""
+    mid = 0.5 * (times[:, 1:] + times[:, :-1])
+    wr = _weights(mid) / (times[:, 1:] - times[:, :-1])
+    steps = []
+    for j in range(windows.shape[1] - 1):
+        Q = R[windows[:, j + 1]] @ np.swapaxes(R[windows[:, j]], 1, 2)
+        steps.append((Q, relative_log(Q)))
+    return steps, wr
+
+
+def _residuals(C, windows, times, sigma_step, sigma_rad, steps, wr):
+    L, _ = _scale(C, windows, times)
+    rc = np.einsum("mj,mjk->mk", _weights(times), C[windows]) / (sigma_step * L)
+    rr = 0.0
+    for j, (_, w) in enumerate(steps):
+        rr = rr + wr[:, j:j + 1] * w
+    return np.concatenate([rr / sigma_rad, rc], 1)
+
+
 def smooth_residuals(R: np.ndarray, C: np.ndarray, windows: np.ndarray, times: np.ndarray, sigma_step: float,
                      sigma_rad: float) -> np.ndarray:
     """The prior's residuals ``(m, 6)`` (rotation 3, centre 3 per window) at ``R`` (n, 3, 3), ``C`` (n, 3)."""
-    L, _ = _scale(C, windows, times)
-    wc = _weights(times)
-    rc = np.einsum("mj,mjk->mk", wc, C[windows]) / (sigma_step * L)
-    mid = 0.5 * (times[:, 1:] + times[:, :-1])
-    wr = _weights(mid) / (times[:, 1:] - times[:, :-1])
-    rr = 0.0
-    for j in range(windows.shape[1] - 1):
-        x, y = windows[:, j], windows[:, j + 1]
-        rr = rr + wr[:, j:j + 1] * relative_log(R[y] @ np.swapaxes(R[x], 1, 2))
-    return np.concatenate([rr / sigma_rad, rc], 1)
+    return _residuals(C, windows, times, sigma_step, sigma_rad, *_rotation_steps(R, windows, times))
 
 
 def smooth_jacobian(R: np.ndarray, C: np.ndarray, windows: np.ndarray, times: np.ndarray, sigma_step: float,
@@ -156,15 +168,13 @@ def smooth_jacobian(R: np.ndarray, C: np.ndarray, windows: np.ndarray, times: np
     ``(dw, dc)``; the rotation part to first order through ``J_l^{-1}`` (``R_y R_x^T`` moves by
     ``exp(dw_y) exp(-R_y R_x^T dw_x)``)."""
     n, m = len(R), len(windows)
-    r = smooth_residuals(R, C, windows, times, sigma_step, sigma_rad)
+    steps, wr = _rotation_steps(R, windows, times)
+    r = _residuals(C, windows, times, sigma_step, sigma_rad, steps, wr)
     J = np.zeros((m, 6, n, 6))
     rows = np.arange(m)
-    mid = 0.5 * (times[:, 1:] + times[:, :-1])
-    wr = _weights(mid) / (times[:, 1:] - times[:, :-1])
-    for j in range(windows.shape[1] - 1):  # each relative rotation w_xy depends on dw_y (J_l^-1) and dw_x (-J_l^-1 Q_xy)
+    for j, (Q, w) in enumerate(steps):  # each relative rotation w_xy depends on dw_y (J_l^-1) and dw_x (-J_l^-1 Q)
         x, y = windows[:, j], windows[:, j + 1]
-        Q = R[y] @ np.swapaxes(R[x], 1, 2)
-        Ji = so3_left_jacobian_inv(relative_log(Q)) * (wr[:, j] / sigma_rad)[:, None, None]
+        Ji = so3_left_jacobian_inv(w) * (wr[:, j] / sigma_rad)[:, None, None]
         J[rows, 0:3, y, 0:3] += Ji  # one (row, frame) pair per row: no repeated index
         J[rows, 0:3, x, 0:3] -= Ji @ Q
     # centres: the stencil over L, and L's own dependence on every step (scale invariance)
