@@ -2,11 +2,12 @@
 
     python bench/sfm_photometric_bench.py --sfm SFM_OUT --truth SCENE [--iterations 3000] [--warmup 1000]
         [--rotation-lr 1e-2] [--translation-lr 1e-2] [--rate-ramp 0.25] [--silhouette-weight 1|none] [--rounds 1]
-        [--smooth-frames 2] [--train key=value ...]
+        [--smooth-frames 2] [--pass-smooth-frames 4] [--train key=value ...]
         [--out REFINED] [--json FILE]
 
-The defaults are ``PhotometricOptions``', with ``--smooth-frames`` at ``satsplat sfm``'s setting after
-the orbit mapper's smooth path (together: those of ``satsplat sfm --refine-photometric``).
+The defaults are ``PhotometricOptions``', with ``--smooth-frames`` and ``--pass-smooth-frames`` at
+``satsplat sfm``'s settings after the orbit mapper's smooth path (together: those of ``satsplat sfm
+--refine-photometric``).
 ``SFM_OUT`` is a ``satsplat sfm`` output (``sparse/0`` and ``images/``), ``SCENE`` a scene with true
 poses (e.g. assets/default_scene). Prints the centre (% of the true centres' spread) and rotation
 errors after a similarity alignment before and after, and the wall time; ``--out`` writes the
@@ -26,8 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from satsplat_addon.poses import load_poses, write_colmap_text  # noqa: E402
-from satsplat_addon.poses.sfm_photometric import (SMOOTH_AFTER_PATH_PRIOR, PhotometricOptions,  # noqa: E402
-                                                  refine_poses)
+from satsplat_addon.poses.sfm_photometric import (PASS_SMOOTH_FACTOR, SMOOTH_AFTER_PATH_PRIOR,  # noqa: E402
+                                                  PhotometricOptions, refine_poses)
 from satsplat_addon.poses.sfm_report import compare_to_truth  # noqa: E402
 from satsplat_addon.poses.types import PoseSet  # noqa: E402
 
@@ -69,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--smooth-frames", type=float, default=SMOOTH_AFTER_PATH_PRIOR,
                     help="after each round, the corrections smoothed along the orbit (Gaussian sigma, frames; 0: off; "
                          "default: satsplat sfm's after the orbit mapper's smooth path)")
+    ap.add_argument("--pass-smooth-frames", type=float, default=None,
+                    help="during a round, each pass's changes of the corrections smoothed along the orbit (Gaussian "
+                         "sigma, frames; 0: off; default: satsplat sfm's, PASS_SMOOTH_FACTOR x --smooth-frames)")
     ap.add_argument("--keep-mean", action="store_true", help="do not remove the mean correction (gauge free)")
     ap.add_argument("--train", nargs="*", default=[], help="TrainConfig overrides key=value")
     ap.add_argument("--threads", type=int, default=2)
@@ -86,6 +90,8 @@ def main(argv=None) -> int:
                               translation_lr=a.translation_lr, lr_final_mult=a.lr_final_mult, rate_ramp=a.rate_ramp,
                               silhouette_weight=a.silhouette_weight, rounds=a.rounds,
                               orbit_modes=a.orbit_modes, mode_rate=a.mode_rate, smooth_frames=a.smooth_frames,
+                              pass_smooth_frames=(PASS_SMOOTH_FACTOR * a.smooth_frames if a.pass_smooth_frames is None
+                                                  else a.pass_smooth_frames),
                               remove_mean=not a.keep_mean, seed=a.seed, threads=a.threads,
                               train={k: _value(v) for k, v in train.items()})
     t0 = time.perf_counter()

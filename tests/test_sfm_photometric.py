@@ -15,9 +15,9 @@ from _train_scene import ground_truth, make_scene
 from satsplat_addon.cli import main as cli_main
 from satsplat_addon.errors import SatSplatError
 from satsplat_addon.poses import load_poses
-from satsplat_addon.poses.sfm_photometric import (PhotometricOptions, corrected_camera, moved_gaussians,
-                                                  orbit_basis, photometric_options, pose_rate_multiplier,
-                                                  refine_poses)
+from satsplat_addon.poses.sfm_photometric import (PASS_SMOOTH_FACTOR, PhotometricOptions, corrected_camera,
+                                                  moved_gaussians, orbit_basis, pass_smoothing_matrix,
+                                                  photometric_options, pose_rate_multiplier, refine_poses)
 from satsplat_addon.poses.sfm_report import SfmReport
 from satsplat_addon.poses.types import PoseSet
 from satsplat_addon.render import render
@@ -207,6 +207,60 @@ def test_orbit_modes_move_every_camera_along_the_orbit_by_their_scheduled_rate(s
     assert np.abs(Mb) == pytest.approx(np.full((4, 3), step), rel=1e-2)
 
 
+def test_the_pass_smoothing_is_the_gaussian_of_the_orbit_order_whatever_the_cameras_order():
+    """Cameras listed out of their orbit's order: entry (i, j) is the weight exp(-k^2 / 2 sigma^2) of
+    their distance k along the orbit (the names' order, wrapping round a closed orbit), cut at 3 sigma
+    and renormalised per row."""
+    names = [f"frame_{i:03d}.png" for i in range(20)]
+    perm = np.random.default_rng(3).permutation(20)
+    shuffled = [names[i] for i in perm]
+    sigma = 1.5
+    K = pass_smoothing_matrix(shuffled, sigma, closed=True)
+    for a in range(20):
+        k = (perm - perm[a] + 10) % 20 - 10  # signed distance along the closed orbit
+        w = np.where(np.abs(k) <= 5, np.exp(-0.5 * (k / sigma) ** 2), 0.0)
+        np.testing.assert_allclose(K[a], w / w.sum(), atol=1e-12)
+    arc = pass_smoothing_matrix(shuffled, sigma, closed=False)
+    first = int(np.argmin(perm))  # frame 0: neighbours on one side only
+    k = perm - perm[first]
+    w = np.where((k >= 0) & (k <= 5), np.exp(-0.5 * (k / sigma) ** 2), 0.0)
+    np.testing.assert_allclose(arc[first], w / w.sum(), atol=1e-12)
+
+
+def test_each_pass_over_the_views_smooths_the_corrections_changes_along_the_orbit(scene):
+    """With pass smoothing the refinement is the same as without it until the last pose step of the
+    first pass (one per view), where every camera's correction becomes the Gaussian average of its
+    neighbours' along the orbit: read back from the cameras, W_smoothed = K W_plain for rotations and
+    translations, with K in the cameras' own (shuffled) order."""
+    truth = load_poses(scene)
+    start = _perturbed(truth, deg=1.0, pct=2.0)
+    perm = np.random.default_rng(4).permutation(len(start.cameras))
+    start = PoseSet([start.cameras[i] for i in perm], start.source, start.image_dir, start.points_xyz,
+                    start.points_rgb)
+    n = len(start.cameras)
+    kw = dict(iterations=8 + n, warmup=8, rate_ramp=0.0, remove_mean=False, threads=1, silhouette_weight=None,
+              train=dict(sh_degree=0))
+    plain = refine_poses(start, options=PhotometricOptions(**kw))
+    smooth = refine_poses(start, options=PhotometricOptions(pass_smooth_frames=1.5, **kw))
+
+    def read_back(res):
+        c, e = np.array(res.log["centre"]), res.log["extent"]
+        W = np.array([_axis_angle(a.R.T @ b.R) for a, b in zip(start.cameras, res.cameras)])
+        T = np.array([(a.R.T @ (b.t - a.t) - c + (a.R.T @ b.R) @ c) / e for a, b in zip(start.cameras, res.cameras)])
+        return W, T
+
+    (W0, T0), (W1, T1) = read_back(plain), read_back(smooth)
+    assert np.abs(W0).max() > 1e-3  # the plain run moved the cameras
+    K = pass_smoothing_matrix([c.name for c in start.cameras], 1.5, closed=True)
+    np.testing.assert_allclose(W1, K @ W0, atol=1e-6)
+    np.testing.assert_allclose(T1, K @ T0, atol=1e-5)
+    assert np.abs(W1 - W0).max() > 1e-4  # and the smoothing changed them
+    assert photometric_options(30, smooth=2.0).pass_smooth_frames == PASS_SMOOTH_FACTOR * 2.0
+    assert photometric_options(30, smooth=2.0, pass_smooth=0.0).pass_smooth_frames == 0.0
+    with pytest.raises(SatSplatError, match="pass_smooth_frames"):
+        PhotometricOptions(pass_smooth_frames=-1.0).check()
+
+
 def test_bad_input_is_one_clear_error(scene, tmp_path):
     truth = load_poses(scene)
     no_images = PoseSet(truth.cameras, truth.source, tmp_path / "missing", truth.points_xyz, truth.points_rgb)
@@ -254,6 +308,10 @@ def test_the_report_says_the_refinement_ran_and_the_errors_before():
     assert "900 steps x 2 rounds, 3 orbit modes at rate 0.01, silhouette weight 1 through" in rep.summary()
     rep.photometric.update(modes=0, smooth_frames=2.0)
     assert "900 steps x 2 rounds, corrections smoothed over 2 frames at rate 0.01" in rep.summary()
+    rep.photometric.update(pass_smooth_frames=4.0)
+    assert "corrections smoothed over 2 frames (4 during the rounds) at rate 0.01" in rep.summary()
+    rep.photometric.update(smooth_frames=0.0)
+    assert "x 2 rounds, each pass's changes smoothed over 4 frames at rate 0.01" in rep.summary()
 
 
 def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
@@ -342,7 +400,7 @@ def test_the_photometric_flags_reach_the_options_and_bad_values_exit_2(tmp_path,
     assert (opts.photometric_rate, opts.photometric_silhouette, opts.photometric_rounds,
             opts.photometric_modes, opts.photometric_smooth) == (0.003, 0.5, 2, 3, 0.0)
     popts = photometric_options(30, modes=opts.photometric_modes, closed=opts.closed, smooth=opts.photometric_smooth)
-    assert (popts.orbit_modes, popts.closed, popts.smooth_frames) == (3, False, 0.0)
+    assert (popts.orbit_modes, popts.closed, popts.smooth_frames, popts.pass_smooth_frames) == (3, False, 0.0, 0.0)
     for bad in ({"photometric_rate": 0.0}, {"photometric_rate": 0.5}, {"photometric_silhouette": -1.0},
                 {"photometric_rounds": 0}, {"photometric_modes": -1}, {"photometric_modes": 21},
                 {"photometric_smooth": -1.0}, {"photometric_smooth": 51.0}):

@@ -96,8 +96,9 @@ def register(sub) -> None:
                                      "close orbit accuracy: see docs/sfm.md)")
     g.add_argument("--photometric-smooth", type=number(0.0, 50.0), default=d.photometric_smooth,
                    metavar="FRAMES", help="--refine-photometric: after each round, smooth the cameras' corrections "
-                                          "along the orbit (a Gaussian of this many frames; 0: off; default 2 after "
-                                          "the orbit mapper's smooth path, else 0: see docs/sfm.md)")
+                                          "along the orbit (a Gaussian of this many frames), and during it each "
+                                          "pass's changes over twice as many; 0: off; default 2 after the orbit "
+                                          "mapper's smooth path, else 0: see docs/sfm.md")
     g.add_argument("--priors", metavar="FILE",
                    help="pose priors: CSV name,x,y,z,sigma or JSON (positions in metres, e.g. a nominal trajectory)")
     g = p.add_argument_group("output")

@@ -578,6 +578,7 @@ def _refine_photometric(result: "SfmResult", out: Path, images: Path, names, opt
     write_transforms_json(out / "transforms.json", res.cameras)
     info = {"iterations": popts.iterations, "warmup": popts.warmup, "rounds": popts.rounds, "rate": popts.rotation_lr,
             "modes": popts.orbit_modes, "smooth_frames": popts.smooth_frames,
+            "pass_smooth_frames": popts.pass_smooth_frames,
             "rate_ramp": popts.rate_ramp, "silhouette_weight": popts.silhouette_weight, "seconds": round(res.seconds, 1),
             "gaussians": res.log["gaussians"],
             "correction_deg_median": res.log["correction_deg_median"],

@@ -46,6 +46,15 @@ Choices:
   absorbs as fast as one camera at a time takes it out) moves as one; their rates are
   ``mode_rate`` (0.1) times the cameras', with the same ramp and decay. Measured (docs/sfm.md):
   more of a bend out in one round, mixed over two, and worse on a close orbit, so off by default;
+- ``smooth_frames`` and ``pass_smooth_frames`` (0: off; ``satsplat sfm`` sets 2 and 4 frames after
+  the orbit mapper's smooth path, whose errors are smooth along the orbit): after each round every
+  camera's correction is replaced by a Gaussian average of its neighbours' along the orbit; during
+  a round, after every pass over the views (as many pose steps as cameras), so is the change each
+  correction made in that pass (``PoseTrainer.smooth_pass``). A camera's own gradient is noisy and the model
+  follows whatever the cameras do, so averaging the changes keeps the model from fitting each
+  camera's noise; the corrections' smooth part still builds up over the passes. Measured
+  (docs/sfm.md): the bent orbits' rotation errors fall by 0.06-0.1 deg, the others' stay under the
+  bars;
 - the rates bound how far a camera can travel: it is rendered once per pass over the images, so
   it gets only about (iterations - warmup) / views Adam steps, each of about the rate (3e-3: about
   a degree and a half in all). A bent orbit needs more: 1e-2 (with the ramp; without it, 1e-2
@@ -84,6 +93,7 @@ class PhotometricOptions:
     closed: bool = True  # the images are a closed orbit (harmonics) rather than an arc (cosines)
     mode_rate: float = 0.1  # their Adam rates, as a fraction of the per-camera rates
     smooth_frames: float = 0.0  # after each round, the corrections smoothed along the orbit (Gaussian sigma, frames)
+    pass_smooth_frames: float = 0.0  # during a round, each pass's changes of the corrections smoothed likewise
     seed: int = 0
     threads: int = 2
     device: str = "auto"  # cpu, cuda, or auto (cuda when available)
@@ -103,8 +113,10 @@ class PhotometricOptions:
                 raise SatSplatError(f"photometric {name} must be a positive number, got {v}")
         if not 0 <= self.orbit_modes <= 20:
             raise SatSplatError(f"photometric orbit_modes takes 0 to 20 harmonics, got {self.orbit_modes}")
-        if not (math.isfinite(self.smooth_frames) and 0 <= self.smooth_frames <= 50):
-            raise SatSplatError(f"photometric smooth_frames must be 0 (off) to 50 frames, got {self.smooth_frames}")
+        for name in ("smooth_frames", "pass_smooth_frames"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 <= v <= 100):
+                raise SatSplatError(f"photometric {name} must be 0 (off) to 100 frames, got {v}")
         if not (math.isfinite(self.mode_rate) and self.mode_rate > 0):
             raise SatSplatError(f"photometric mode_rate must be a positive number, got {self.mode_rate}")
         if not (math.isfinite(self.rate_ramp) and 0 <= self.rate_ramp <= 1):
@@ -129,24 +141,30 @@ class PhotometricOptions:
 # satsplat sfm's smoothing of the corrections (frames) when the orbit mapper held its path smooth: its
 # errors are then smooth along the orbit, and a correction that jumps from frame to frame is noise
 SMOOTH_AFTER_PATH_PRIOR = 2.0
+# and during a round each pass's changes over this many times as many frames (measured: 2x, docs/sfm.md)
+PASS_SMOOTH_FACTOR = 2.0
 
 
 def photometric_options(iterations: int, seed: int = 0, threads: int = -1,
                         rate: float = PhotometricOptions.rotation_lr,
                         silhouette: float | None = PhotometricOptions.silhouette_weight,
                         rounds: int = PhotometricOptions.rounds, modes: int = PhotometricOptions.orbit_modes,
-                        closed: bool = True, smooth: float = PhotometricOptions.smooth_frames) -> PhotometricOptions:
+                        closed: bool = True, smooth: float = PhotometricOptions.smooth_frames,
+                        pass_smooth: float | None = None) -> PhotometricOptions:
     """The settings of ``satsplat sfm --refine-photometric iterations``: the first third
     Gaussian-only; ``rate`` both pose rates (``--photometric-rate``); ``silhouette`` the
     silhouettes' weight (``--photometric-silhouette``, None: the trainer's own); ``rounds``
     (``--photometric-rounds``); ``modes`` the orbit modes (``--photometric-modes``, harmonics when
     ``closed``, else cosines of the arc); ``smooth`` the corrections' smoothing along the orbit
-    (``--photometric-smooth``, frames; 0: off); the ramp :class:`PhotometricOptions`' own; ``threads`` -1:
-    torch's default."""
+    (``--photometric-smooth``, frames; 0: off) after each round, and ``pass_smooth`` (None:
+    ``PASS_SMOOTH_FACTOR`` times ``smooth``) that of each pass's changes during a round; the ramp
+    :class:`PhotometricOptions`' own; ``threads`` -1: torch's default."""
+    if pass_smooth is None:
+        pass_smooth = PASS_SMOOTH_FACTOR * float(smooth)
     return PhotometricOptions(iterations=int(iterations), warmup=int(iterations) // 3, seed=seed,
                               rotation_lr=float(rate), translation_lr=float(rate), silhouette_weight=silhouette,
                               rounds=int(rounds), orbit_modes=int(modes), closed=bool(closed),
-                              smooth_frames=float(smooth),
+                              smooth_frames=float(smooth), pass_smooth_frames=float(pass_smooth),
                               threads=0 if threads is None or threads < 0 else int(threads))
 
 
@@ -250,6 +268,12 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
             self.extent = float(data.extent)
             self.posing = False
             self.mode_opt = None
+            self.smoother, self.pose_steps = None, 0
+            if opts.pass_smooth_frames > 0 and n >= 3:
+                K = pass_smoothing_matrix([c.name for c in data.poses.cameras], opts.pass_smooth_frames, opts.closed)
+                self.smoother = torch.as_tensor(K, dtype=dt, device=device)
+                # the corrections as the last pass's smoothing left them
+                self.anchor = [torch.zeros(n, 3, dtype=dt, device=device) for _ in range(2)]
             if opts.orbit_modes:
                 self.basis = torch.as_tensor(orbit_basis(n, opts.orbit_modes, opts.closed), dtype=dt, device=device)
                 k = self.basis.shape[1]
@@ -284,6 +308,9 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
                     g["lr"] = mult * opts.mode_rate * (opts.rotation_lr if g["name"] == "w" else opts.translation_lr)
                 self.mode_opt.step()
                 self.mode_opt.zero_grad(set_to_none=True)
+            self.pose_steps += 1
+            if self.smoother is not None and self.pose_steps % len(self.w) == 0:
+                self.smooth_pass()
             if opts.remove_mean:
                 with torch.no_grad():
                     for group in (self.w, self.b):
@@ -291,7 +318,31 @@ def _make_trainer(data, cfg, device, opts: PhotometricOptions):
                         for p in group:
                             p.sub_(mean)
 
+        def smooth_pass(self) -> None:
+            """Replace the change of every camera's correction since the last pass by the average of
+            its neighbours' changes along the orbit (``opts.pass_smooth_frames``). A constant change
+            stays what it was (the rows of the smoothing sum to 1), so the gauge is untouched."""
+            with torch.no_grad():
+                for j, group in enumerate((self.w, self.b)):
+                    cur = torch.stack(group)
+                    new = self.anchor[j] + self.smoother @ (cur - self.anchor[j])
+                    for p, v in zip(group, new):
+                        p.copy_(v)
+                    self.anchor[j] = new
+
     return PoseTrainer()
+
+
+def pass_smoothing_matrix(names, sigma_frames: float, closed: bool) -> np.ndarray:
+    """(n, n) the Gaussian smoothing along the orbit (:func:`.sfm_smooth.smoothing_matrix`) of the
+    cameras named ``names``, in their own order: the orbit's order is that of the names."""
+    from .sfm_smooth import smoothing_matrix
+
+    order = sorted(range(len(names)), key=lambda i: names[i])
+    K = smoothing_matrix(len(names), sigma_frames, closed)
+    out = np.empty_like(K)
+    out[np.ix_(order, order)] = K
+    return out
 
 
 def orbit_basis(n: int, modes: int, closed: bool = True) -> np.ndarray:

@@ -144,6 +144,9 @@ class SfmReport:
             how = f" x {ph['rounds']} rounds" if ph.get("rounds", 1) > 1 else ""
             how += f", {ph['modes']} orbit modes" if ph.get("modes") else ""
             how += f", corrections smoothed over {ph['smooth_frames']:g} frames" if ph.get("smooth_frames") else ""
+            how += (f" ({ph['pass_smooth_frames']:g} during the rounds)" if ph.get("smooth_frames")
+                    else f", each pass's changes smoothed over {ph['pass_smooth_frames']:g} frames") \
+                if ph.get("pass_smooth_frames") else ""
             how += f" at rate {ph['rate']:g}" if ph.get("rate") is not None else ""
             if ph.get("silhouette_weight") is not None:
                 how += f", silhouette weight {ph['silhouette_weight']:g}"

@@ -191,6 +191,25 @@ def smooth_jacobian(R: np.ndarray, C: np.ndarray, windows: np.ndarray, times: np
     return r.reshape(-1), J.reshape(6 * m, 6 * n)
 
 
+def smoothing_matrix(m: int, sigma_frames: float, closed: bool) -> np.ndarray:
+    """(m, m) Gaussian averaging along the orbit, frames in the list's order: row i holds the weights
+    ``exp(-k^2 / 2 sigma^2)`` of frame i's neighbours ``i + k``, ``|k| <= 3 sigma`` (``sigma_frames``),
+    round the wrap of a ``closed`` orbit (a neighbour met twice counts twice) or cut and renormalised
+    at the ends of an open one; every row sums to 1."""
+    half = int(np.ceil(3.0 * sigma_frames))
+    offsets = np.arange(-half, half + 1)
+    g = np.exp(-0.5 * (offsets / sigma_frames) ** 2)
+    k = np.arange(m)[:, None] + offsets[None, :]
+    K = np.zeros((m, m))
+    rows = np.broadcast_to(np.arange(m)[:, None], k.shape)
+    if closed:
+        np.add.at(K, (rows, k % m), np.broadcast_to(g, k.shape))
+    else:
+        ok = (k >= 0) & (k < m)
+        np.add.at(K, (rows[ok], k[ok]), np.broadcast_to(g, k.shape)[ok])
+    return K / K.sum(1, keepdims=True)
+
+
 def smooth_corrections(before, after, sigma_frames: float, closed: bool) -> list:
     """The cameras ``after`` (a pose refinement's result) with their corrections from ``before`` (the
     same images, in the orbit's order) smoothed along the orbit: each camera's world-frame rotation
@@ -210,16 +229,7 @@ def smooth_corrections(before, after, sigma_frames: float, closed: bool) -> list
     Rb = np.array([c.R for c in before])
     q = relative_log(np.swapaxes(Rb, 1, 2) @ np.array([c.R for c in after]))
     d = np.array([a.center - b.center for a, b in zip(after, before)])
-    half = int(np.ceil(3.0 * sigma_frames))
-    offsets = np.arange(-half, half + 1)
-    g = np.exp(-0.5 * (offsets / sigma_frames) ** 2)
-    k = np.arange(m)[:, None] + offsets[None, :]  # (m, taps) neighbour indices
-    if closed:
-        k, wts = k % m, np.broadcast_to(g, k.shape)
-    else:
-        wts = np.where((k >= 0) & (k < m), g, 0.0)
-        k = np.clip(k, 0, m - 1)
-    wts = wts / wts.sum(1, keepdims=True)
-    qs, ds = np.einsum("mt,mtk->mk", wts, q[k]), np.einsum("mt,mtk->mk", wts, d[k])
+    K = smoothing_matrix(m, sigma_frames, closed)
+    qs, ds = K @ q, K @ d
     return [Camera.from_center(b.R @ so3_exp(qs[i]), b.center + ds[i], like=a, name=a.name)
             for i, (a, b) in enumerate(zip(after, before))]
