@@ -50,11 +50,11 @@ Choices:
   the orbit mapper's smooth path, whose errors are smooth along the orbit): after each round every
   camera's correction is replaced by a Gaussian average of its neighbours' along the orbit; during
   a round, after every pass over the views (as many pose steps as cameras), so is the change each
-  correction made in that pass (``PoseTrainer.smooth_pass``). A camera's own gradient is noisy and the model
-  follows whatever the cameras do, so averaging the changes keeps the model from fitting each
-  camera's noise; the corrections' smooth part still builds up over the passes. Measured
-  (docs/sfm.md): the bent orbits' rotation errors fall by 0.06-0.1 deg, the others' stay under the
-  bars;
+  correction made in that pass (``PoseTrainer.smooth_pass``). A camera's own gradient is noisy,
+  and the model follows whatever the cameras do, so averaging the changes keeps the model from
+  fitting each camera's noise; the corrections' smooth part still builds up over the passes.
+  Measured (docs/sfm.md): the bent orbits' rotation errors fall by 0.06-0.1 deg, the other two
+  orbits stay under the bars;
 - the rates bound how far a camera can travel: it is rendered once per pass over the images, so
   it gets only about (iterations - warmup) / views Adam steps, each of about the rate (3e-3: about
   a degree and a half in all). A bent orbit needs more: 1e-2 (with the ramp; without it, 1e-2
