@@ -323,7 +323,7 @@ def test_the_summary_suggests_the_bend_setting_only_for_a_weakly_closed_loop():
 
     loop = {"closed": True, "common_tracks": 40, "inliers": 14, "scale": 1.003, "rotation_deg": 1.08}
     assert "loop closed on only 14 inlier tracks" in summary({"loop_closure": loop})
-    assert "--refine-photometric 2000 reduces such a bend" in summary({"loop_closure": loop})
+    assert "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend" in summary({"loop_closure": loop})
     strong = dict(loop, common_tracks=716, inliers=445)
     assert "note:" not in summary({"loop_closure": strong})
     assert "placed by constant motion, so the orbit may be bent" in summary(

@@ -136,7 +136,8 @@ class SfmReport:
             why = (f"the loop closed on only {closure['inliers']} inlier tracks" if weak
                    else "some frames were placed by constant motion")
             how = ("a second round (--photometric-rounds 2) may take out more of it (as long again)"
-                   if self.photometric else "--refine-photometric 2000 reduces such a bend (minutes on a CPU)")
+                   if self.photometric else "--refine-photometric 3000 --photometric-rounds 2 reduces such a bend "
+                                             "(5-15 minutes on 2 CPU cores)")
             lines.append(f"note: {why}, so the orbit may be bent by a percent or more of its size; {how}; "
                          "docs/sfm.md")
         ph = self.photometric
